@@ -1,0 +1,31 @@
+//! Prints every leaf of the segmentation of an image with its features and the text verdict.
+//!
+//!     cargo run --release -p hmi-reader --example leaves IMAGE
+
+fn main() {
+    let Some(path) = std::env::args().nth(1) else {
+        eprintln!("usage: leaves IMAGE");
+        std::process::exit(2);
+    };
+    let img = match image::open(&path) {
+        Ok(i) => i.to_rgb8(),
+        Err(e) => {
+            eprintln!("{path}: {e}");
+            std::process::exit(1);
+        }
+    };
+    let gray = hmi_reader::gray::to_gray(&img);
+    for l in hmi_reader::segment::segment_leaves(&gray, &Default::default()) {
+        let b = l.bbox.rounded();
+        let f = l.features;
+        println!(
+            "{} {:?} h={} w={} density={:.2} runs={:.2}",
+            if l.is_text { "TEXT" } else { "    " },
+            b,
+            f.height,
+            f.width,
+            f.density,
+            f.runs_per_column
+        );
+    }
+}

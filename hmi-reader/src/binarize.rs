@@ -1,0 +1,324 @@
+//! Binarization: Otsu's global threshold, an adaptive (local mean) threshold for uneven light
+//! and glare, and the polarity test (light text on dark, or dark on light).
+
+use image::GrayImage;
+
+/// Otsu's threshold of a histogram: pixels `<= t` form one class.
+pub fn otsu_level(hist: &[u64; 256]) -> u8 {
+    let total: u64 = hist.iter().sum();
+    if total == 0 {
+        return 127;
+    }
+    let sum_all: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(v, &c)| v as f64 * c as f64)
+        .sum();
+    let (mut w0, mut sum0, mut best, mut best_t) = (0f64, 0f64, -1f64, 0u8);
+    for (t, &c) in hist.iter().enumerate() {
+        w0 += c as f64;
+        if w0 == 0.0 {
+            continue;
+        }
+        let w1 = total as f64 - w0;
+        if w1 == 0.0 {
+            break;
+        }
+        sum0 += t as f64 * c as f64;
+        let m0 = sum0 / w0;
+        let m1 = (sum_all - sum0) / w1;
+        let between = w0 * w1 * (m0 - m1) * (m0 - m1);
+        if between > best {
+            best = between;
+            best_t = t as u8;
+        }
+    }
+    best_t
+}
+
+/// The histogram of an image.
+pub fn histogram(img: &GrayImage) -> [u64; 256] {
+    let mut h = [0u64; 256];
+    for p in img.pixels() {
+        h[usize::from(p.0[0])] += 1;
+    }
+    h
+}
+
+/// Otsu's threshold of an image.
+pub fn otsu(img: &GrayImage) -> u8 {
+    otsu_level(&histogram(img))
+}
+
+/// Whether a region shows light text on a dark background. The background is what dominates
+/// the region's border ring; text is the other Otsu class.
+pub fn is_light_on_dark(img: &GrayImage) -> bool {
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return false;
+    }
+    let t = otsu(img);
+    let (mut dark, mut light) = (0u64, 0u64);
+    let mut count = |x: u32, y: u32| {
+        if img.get_pixel(x, y).0[0] <= t {
+            dark += 1;
+        } else {
+            light += 1;
+        }
+    };
+    for x in 0..w {
+        count(x, 0);
+        count(x, h - 1);
+    }
+    for y in 1..h.saturating_sub(1) {
+        count(0, y);
+        count(w - 1, y);
+    }
+    if dark != light {
+        return dark > light;
+    }
+    // A tie on the ring: the minority class over the whole region is the text.
+    let hist = histogram(img);
+    let below: u64 = hist[..=usize::from(t)].iter().sum();
+    let total = u64::from(w) * u64::from(h);
+    below * 2 > total
+}
+
+/// Inverts a gray image.
+pub fn invert(img: &GrayImage) -> GrayImage {
+    let mut out = img.clone();
+    for p in out.pixels_mut() {
+        p.0[0] = 255 - p.0[0];
+    }
+    out
+}
+
+/// Summed-area table with one row and column of zeros in front.
+pub(crate) struct Integral {
+    w: usize,
+    sum: Vec<u64>,
+}
+
+impl Integral {
+    pub fn new(img: &GrayImage) -> Self {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let mut sum = vec![0u64; (w + 1) * (h + 1)];
+        let raw = img.as_raw();
+        for y in 0..h {
+            let mut row = 0u64;
+            for x in 0..w {
+                row += u64::from(raw[y * w + x]);
+                sum[(y + 1) * (w + 1) + x + 1] = sum[y * (w + 1) + x + 1] + row;
+            }
+        }
+        Self { w: w + 1, sum }
+    }
+
+    /// Sum over the half-open rectangle.
+    pub fn rect(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u64 {
+        let s = &self.sum;
+        s[y1 * self.w + x1] + s[y0 * self.w + x0] - s[y0 * self.w + x1] - s[y1 * self.w + x0]
+    }
+}
+
+/// Ink map by local contrast with the polarity chosen per region. The image is divided into
+/// tiles of `window` pixels; in each tile the text is the minority side of the histogram (mean
+/// above median: light text on dark; below: dark text on light). A pixel is ink when it lies on
+/// its tile's text side of its `window × window` neighbourhood mean by more than `delta`.
+/// Both polarities on one screen are found, the background around text is not (it lies on the
+/// other side), and slow changes of light (glare, vignetting) are ignored.
+pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let ii = Integral::new(img);
+    let r = (window / 2).max(1) as usize;
+    let raw = img.as_raw();
+    let d = i64::from(delta);
+    let tile = (window as usize).max(8);
+    let (tw, th) = (w.div_ceil(tile), h.div_ceil(tile));
+    // Per-tile histograms; a tile's polarity is decided on it and its eight neighbours, so a
+    // flat tile beside text takes the text's polarity.
+    let mut hists = vec![[0u32; 256]; tw * th];
+    for y in 0..h {
+        let trow = (y / tile) * tw;
+        for (x, &v) in raw[y * w..(y + 1) * w].iter().enumerate() {
+            hists[trow + x / tile][usize::from(v)] += 1;
+        }
+    }
+    let mut light = vec![false; tw * th];
+    for ty in 0..th {
+        for tx in 0..tw {
+            let mut hist = [0u64; 256];
+            for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
+                for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                    for (a, &b) in hist.iter_mut().zip(hists[ny * tw + nx].iter()) {
+                        *a += u64::from(b);
+                    }
+                }
+            }
+            let n: u64 = hist.iter().sum();
+            let (mut acc, mut median, mut sum) = (0u64, None, 0u64);
+            for (v, &c) in hist.iter().enumerate() {
+                acc += c;
+                sum += v as u64 * c;
+                if median.is_none() && acc * 2 >= n {
+                    median = Some(v);
+                }
+            }
+            let mean = sum as f64 / n.max(1) as f64;
+            light[ty * tw + tx] = mean > median.unwrap_or(0) as f64;
+        }
+    }
+    let mut out = GrayImage::new(w as u32, h as u32);
+    let o = out.as_mut();
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let trow = (y / tile) * tw;
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let n = ((x1 - x0) * (y1 - y0)) as i64;
+            let mean = ii.rect(x0, y0, x1, y1) as i64;
+            let v = i64::from(raw[y * w + x]) * n;
+            let ink = if light[trow + x / tile] {
+                v > mean + d * n
+            } else {
+                v < mean - d * n
+            };
+            if ink {
+                o[y * w + x] = 255;
+            }
+        }
+    }
+    out
+}
+
+/// Adaptive binarization (dark text → 255 in the output): a pixel is text when it is darker
+/// than its local mean by more than `delta`. Use on a region after [`is_light_on_dark`] has
+/// set the polarity.
+pub fn adaptive_dark(img: &GrayImage, window: u32, delta: u8) -> GrayImage {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let ii = Integral::new(img);
+    let r = (window / 2).max(1) as usize;
+    let mut out = GrayImage::new(w as u32, h as u32);
+    let raw = img.as_raw();
+    let o = out.as_mut();
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let n = ((x1 - x0) * (y1 - y0)) as i64;
+            let mean = ii.rect(x0, y0, x1, y1) as i64;
+            if (i64::from(raw[y * w + x]) + i64::from(delta)) * n < mean {
+                o[y * w + x] = 255;
+            }
+        }
+    }
+    out
+}
+
+/// Global binarization with Otsu (dark text → 255).
+pub fn otsu_dark(img: &GrayImage) -> GrayImage {
+    let t = otsu(img);
+    let mut out = GrayImage::new(img.width(), img.height());
+    for (o, p) in out.pixels_mut().zip(img.pixels()) {
+        o.0[0] = if p.0[0] <= t { 255 } else { 0 };
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Luma;
+
+    fn text_like(light_on_dark: bool) -> GrayImage {
+        let (bg, fg) = if light_on_dark { (20, 230) } else { (230, 20) };
+        GrayImage::from_fn(40, 12, |x, y| {
+            Luma([
+                if (3..9).contains(&y) && x % 4 == 1 && (4..36).contains(&x) {
+                    fg
+                } else {
+                    bg
+                },
+            ])
+        })
+    }
+
+    #[test]
+    fn otsu_splits_two_levels() {
+        let img = text_like(false);
+        let t = otsu(&img);
+        assert!((20..230).contains(&t));
+    }
+
+    #[test]
+    fn polarity_is_found_both_ways() {
+        assert!(is_light_on_dark(&text_like(true)));
+        assert!(!is_light_on_dark(&text_like(false)));
+    }
+
+    #[test]
+    fn adaptive_ignores_a_light_gradient_that_defeats_a_global_threshold() {
+        // Dark strokes on a background that brightens strongly from left to right (glare).
+        let img = GrayImage::from_fn(200, 20, |x, y| {
+            let bg = 40 + (x as u32 * 200 / 200) as u8;
+            Luma([if x % 10 == 5 && (5..15).contains(&y) {
+                bg.saturating_sub(35)
+            } else {
+                bg
+            }])
+        });
+        let a = adaptive_dark(&img, 15, 12);
+        let strokes = (0..200).filter(|x| x % 10 == 5).count() as u32;
+        let hits: u32 = (0..200).filter(|&x| a.get_pixel(x, 10).0[0] == 255).count() as u32;
+        assert_eq!(hits, strokes, "each stroke and nothing else");
+        let o = otsu_dark(&img);
+        let wrong: u32 = (0..200)
+            .filter(|&x| x % 10 != 5 && o.get_pixel(x, 10).0[0] == 255)
+            .count() as u32;
+        assert!(wrong > 20, "a global threshold marks the dark half as text");
+    }
+
+    #[test]
+    fn background_between_light_lines_is_not_ink() {
+        // Two lines of bright strokes on black, 8 px apart: the black gap must stay empty.
+        let img = GrayImage::from_fn(80, 40, |x, y| {
+            let on_line = (6..14).contains(&y) || (22..30).contains(&y);
+            Luma([if on_line && x % 3 == 0 { 240 } else { 0 }])
+        });
+        let m = local_contrast_mask(&img, 33, 18);
+        for y in 16..20 {
+            assert!(
+                (0..80).all(|x| m.get_pixel(x, y).0[0] == 0),
+                "row {y} has ink"
+            );
+        }
+        assert_eq!(m.get_pixel(30, 10).0[0], 255);
+    }
+
+    #[test]
+    fn local_contrast_finds_both_polarities() {
+        let mut img = GrayImage::from_pixel(60, 20, Luma([128]));
+        for y in 6..14 {
+            img.put_pixel(10, y, Luma([250]));
+            img.put_pixel(40, y, Luma([5]));
+        }
+        let m = local_contrast_mask(&img, 11, 30);
+        assert_eq!(m.get_pixel(10, 10).0[0], 255);
+        assert_eq!(m.get_pixel(40, 10).0[0], 255);
+        assert_eq!(m.get_pixel(25, 10).0[0], 0);
+        // A thick bright stroke on black is ink through its middle.
+        let mut big = GrayImage::from_pixel(60, 60, Luma([0]));
+        for y in 10..50 {
+            for x in 20..28 {
+                big.put_pixel(x, y, Luma([230]));
+            }
+        }
+        let m = local_contrast_mask(&big, 33, 18);
+        assert_eq!(m.get_pixel(24, 30).0[0], 255);
+        assert_eq!(
+            m.get_pixel(34, 30).0[0],
+            0,
+            "the background beside it is not"
+        );
+    }
+}

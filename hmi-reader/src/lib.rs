@@ -1,0 +1,30 @@
+//! Reads a CNC machine's HMI screen: a screenshot, a camera photo or a crop becomes text lines
+//! in the input image's coordinates.
+//!
+//! # Brief overview
+//!
+//! * [`Reader`] holds the recogniser and reads whole screens ([`Reader::read_screen`]) or single
+//!   line crops ([`Reader::read_line`]), returning [`TextLine`]s.
+//! * The stages are public for callers that need one of them: [`rectify`] (find the screen in a
+//!   photo and warp it top-down), [`binarize`] and [`gray`] (cleanup), [`segment`] (projection
+//!   segmentation as a recursive X–Y cut), [`ctc`] (greedy and beam decoding), [`lexicon`].
+#![warn(missing_docs)]
+
+pub mod binarize;
+pub mod ctc;
+mod error;
+mod geometry;
+pub mod gray;
+pub mod lexicon;
+mod line_input;
+mod reader;
+mod recognizer;
+pub mod rectify;
+pub mod segment;
+
+pub use error::ReaderError;
+pub use geometry::BBox;
+pub use line_input::{INPUT_HEIGHT, LineInput, MAX_WIDTH, prepare_line};
+pub use reader::Rectify;
+pub use reader::{HmiReading, ReadOptions, Reader, TextLine};
+pub use recognizer::{ALPHABET, Decoder, Recognizer};

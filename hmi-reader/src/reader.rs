@@ -1,0 +1,246 @@
+//! The whole reading of a screen: rectify (photos) → gray → segment → recognise → lexicon.
+
+use crate::error::ReaderError;
+use crate::geometry::BBox;
+use crate::gray::to_gray;
+use crate::lexicon::Lexicon;
+use crate::line_input::prepare_line;
+use crate::recognizer::{Decoder, Recognizer};
+use crate::rectify::{self, Quad};
+use crate::segment::{SegmentOptions, segment_lines};
+use image::{GrayImage, RgbImage, imageops};
+use serde::Serialize;
+
+/// One line of text read from the image.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TextLine {
+    /// The text (after lexicon correction, if a lexicon is set).
+    pub text: String,
+    /// Line confidence in 0..1 (geometric mean of the character confidences).
+    pub confidence: f32,
+    /// Box in the input image's pixels.
+    pub bbox: BBox,
+    /// Each character with its confidence (as recognised, before lexicon correction).
+    #[serde(skip)]
+    pub chars: Vec<(char, f32)>,
+    /// The recognised text when the lexicon changed it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub raw_text: Option<String>,
+}
+
+/// What was read from one image.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct HmiReading {
+    /// The lines, in reading order.
+    pub lines: Vec<TextLine>,
+    /// The screen's corners in the input image when the input was rectified.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub screen: Option<Quad>,
+}
+
+/// Whether and how to rectify the input.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Rectify {
+    /// Rectify photos, not screenshots ([`rectify::looks_like_screenshot`]).
+    #[default]
+    Auto,
+    /// Never rectify (the input is a screenshot or an already cropped screen).
+    Off,
+    /// Always look for the screen.
+    On,
+    /// Use these corners (TL, TR, BR, BL).
+    Quad(Quad),
+}
+
+/// Options of a read.
+#[derive(Debug, Clone, Default)]
+pub struct ReadOptions {
+    /// CTC decoder.
+    pub decoder: Decoder,
+    /// Lexicon applied to each line.
+    pub lexicon: Option<Lexicon>,
+    /// Rectification.
+    pub rectify: Rectify,
+    /// Segmentation parameters.
+    pub segment: SegmentOptions,
+    /// Recognition threads (0 = one per core, at most 4).
+    pub threads: usize,
+    /// Lines whose confidence is below this are dropped (0 keeps all).
+    pub min_confidence: f32,
+}
+
+/// The reader: a recogniser plus the pipeline around it.
+#[derive(Debug, Clone)]
+pub struct Reader {
+    recognizer: Recognizer,
+}
+
+/// Margins around a segmented line's ink box, as shares of its height (what training used).
+const MARGIN_V: f32 = 0.15;
+const MARGIN_H: f32 = 0.35;
+
+impl Reader {
+    /// A reader with the bundled model.
+    pub fn bundled() -> Result<Self, ReaderError> {
+        Ok(Self {
+            recognizer: Recognizer::bundled()?,
+        })
+    }
+
+    /// A reader with the given recogniser.
+    pub fn new(recognizer: Recognizer) -> Self {
+        Self { recognizer }
+    }
+
+    /// The recogniser.
+    pub fn recognizer(&self) -> &Recognizer {
+        &self.recognizer
+    }
+
+    /// Reads a whole screen (screenshot or photo).
+    pub fn read_screen(
+        &self,
+        img: &RgbImage,
+        opts: &ReadOptions,
+    ) -> Result<HmiReading, ReaderError> {
+        check_size(img)?;
+        let rect = match opts.rectify {
+            Rectify::Off => None,
+            Rectify::Quad(q) => Some(rectify::warp_screen(img, q)?),
+            Rectify::On => rectify::find_screen(img, 0.1)
+                .map(|q| rectify::warp_screen(img, q))
+                .transpose()?,
+            Rectify::Auto if rectify::looks_like_screenshot(img) => None,
+            Rectify::Auto => rectify::find_screen(img, 0.1)
+                .map(|q| rectify::warp_screen(img, q))
+                .transpose()?,
+        };
+        let view = rect.as_ref().map_or(img, |r| &r.image);
+        let gray = to_gray(view);
+        let boxes = segment_lines(&gray, &opts.segment);
+        let crops: Vec<(BBox, GrayImage)> =
+            boxes.iter().map(|b| crop_with_margin(&gray, *b)).collect();
+        let mut lines = self.recognize_all(&crops, opts)?;
+        if let Some(r) = &rect {
+            for l in &mut lines {
+                l.bbox = rectify::box_to_frame(&r.frame_from_screen, l.bbox);
+            }
+        }
+        lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
+        Ok(HmiReading {
+            lines,
+            screen: rect.map(|r| r.quad),
+        })
+    }
+
+    /// Reads an image that holds one line of text (a crop).
+    pub fn read_line(&self, img: &RgbImage, opts: &ReadOptions) -> Result<TextLine, ReaderError> {
+        check_size(img)?;
+        let gray = to_gray(img);
+        let bbox = BBox::new(0.0, 0.0, img.width() as f32, img.height() as f32);
+        let mut lines = self.recognize_all(&[(bbox, gray)], opts)?;
+        lines.pop().ok_or_else(|| ReaderError::Image {
+            what: "line".into(),
+            detail: "nothing recognised".into(),
+        })
+    }
+
+    fn recognize_all(
+        &self,
+        crops: &[(BBox, GrayImage)],
+        opts: &ReadOptions,
+    ) -> Result<Vec<TextLine>, ReaderError> {
+        let threads = match opts.threads {
+            0 => std::thread::available_parallelism()
+                .map_or(1, |n| n.get())
+                .min(4),
+            n => n,
+        }
+        .min(crops.len().max(1));
+        let one = |(bbox, crop): &(BBox, GrayImage)| -> Result<TextLine, ReaderError> {
+            let input = prepare_line(crop);
+            let rec = self.recognizer.recognize(&input, opts.decoder)?;
+            let raw = rec.text();
+            let chars: Vec<(char, f32)> =
+                rec.chars.iter().map(|(c, d)| (*c, d.confidence)).collect();
+            let (text, raw_text) = match opts.lexicon.as_ref().and_then(|l| l.correct(&raw)) {
+                Some(c) => (c.text, Some(raw)),
+                None => (raw, None),
+            };
+            Ok(TextLine {
+                text,
+                confidence: rec.confidence,
+                bbox: *bbox,
+                chars,
+                raw_text,
+            })
+        };
+        if threads <= 1 {
+            return crops.iter().map(one).collect();
+        }
+        // Longest lines first, dealt round-robin, so the threads finish together.
+        let mut order: Vec<usize> = (0..crops.len()).collect();
+        order.sort_by_key(|&i| {
+            std::cmp::Reverse(crops[i].1.width() * 32 / crops[i].1.height().max(1))
+        });
+        let results: Vec<Vec<(usize, Result<TextLine, ReaderError>)>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..threads)
+                .map(|t| {
+                    let mine: Vec<usize> = order.iter().copied().skip(t).step_by(threads).collect();
+                    let one = &one;
+                    s.spawn(move || {
+                        mine.into_iter()
+                            .map(|i| (i, one(&crops[i])))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Vec::new()))
+                .collect()
+        });
+        let mut slots: Vec<Option<TextLine>> = vec![None; crops.len()];
+        for (i, r) in results.into_iter().flatten() {
+            slots[i] = Some(r?);
+        }
+        slots
+            .into_iter()
+            .map(|s| {
+                s.ok_or_else(|| ReaderError::Model {
+                    what: "run".into(),
+                    detail: "a recognition thread failed".into(),
+                })
+            })
+            .collect()
+    }
+}
+
+fn check_size(img: &RgbImage) -> Result<(), ReaderError> {
+    if img.width() < 4 || img.height() < 4 {
+        return Err(ReaderError::Image {
+            what: format!("{}x{}", img.width(), img.height()),
+            detail: "too small to hold text (need at least 4×4 pixels)".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Crops a line box with the margins the recogniser was trained with; returns the ink box and
+/// the crop.
+fn crop_with_margin(gray: &GrayImage, b: BBox) -> (BBox, GrayImage) {
+    let (mv, mh) = (b.h * MARGIN_V, b.h * MARGIN_H);
+    let x0 = (b.x - mh).max(0.0) as u32;
+    let y0 = (b.y - mv).max(0.0) as u32;
+    let x1 = ((b.x + b.w + mh).ceil() as u32).min(gray.width());
+    let y1 = ((b.y + b.h + mv).ceil() as u32).min(gray.height());
+    let crop = imageops::crop_imm(
+        gray,
+        x0,
+        y0,
+        x1.saturating_sub(x0).max(1),
+        y1.saturating_sub(y0).max(1),
+    )
+    .to_image();
+    (b, crop)
+}

@@ -1,0 +1,501 @@
+//! Projection segmentation (seed 002 §3.2) applied recursively as an X–Y cut.
+//!
+//! 1. An ink map marks pixels that differ from their neighbourhood's mean in either direction,
+//!    so light-on-dark and dark-on-light text on one screen are both found, and slow changes of
+//!    light are not.
+//! 2. A piece's horizontal projection (ink pixels per row) splits it into bands at rows whose
+//!    count is at most `Q` (the paper's threshold, here derived from the piece: a small share
+//!    of its typical row count, so thin frame lines do not join bands). A band's vertical
+//!    projection splits it into fields at gaps wider than a multiple of the text height.
+//!    Every piece is cut again until nothing splits: panels, columns and tables come apart
+//!    into text lines.
+//! 3. Leaves that fail simple tests (height, width, ink density, strokes per column) are not
+//!    text and are dropped: frame lines, bars, plots and icons. The thresholds are measured on
+//!    rendered screens (see `hmi-reader/README.md`).
+
+use crate::binarize::local_contrast_mask;
+use crate::geometry::{BBox, PixRect};
+use image::GrayImage;
+
+/// Parameters of the segmentation (defaults are the measured ones).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentOptions {
+    /// Side of the local-mean window, as a fraction of the image's shorter side.
+    pub window_frac: f32,
+    /// Smallest ink contrast (gray levels); the used contrast is the larger of this and a
+    /// multiple of the image's noise level.
+    pub min_delta: u8,
+    /// A gap in a band's vertical projection splits fields when wider than this many text
+    /// heights.
+    pub field_gap: f32,
+    /// Share of a piece's median row (column) count at or below which a row (column) is a gap.
+    pub q_share: f32,
+    /// Text-line height limits in pixels.
+    pub min_height: u32,
+    /// Text-line height limit in pixels.
+    pub max_height: u32,
+    /// Ink density limits of a text line (ink pixels / box area).
+    pub min_density: f32,
+    /// Upper ink density limit.
+    pub max_density: f32,
+    /// Mean ink runs per column at most this (plots and hatching have more).
+    pub max_runs_per_column: f32,
+    /// Mean ink runs per column at least this (a frame line or bar edge has exactly one).
+    pub min_runs_per_column: f32,
+}
+
+impl Default for SegmentOptions {
+    fn default() -> Self {
+        Self {
+            window_frac: 0.04,
+            min_delta: 18,
+            field_gap: 1.2,
+            q_share: 0.04,
+            min_height: 6,
+            max_height: 160,
+            min_density: 0.15,
+            max_density: 0.62,
+            max_runs_per_column: 4.0,
+            min_runs_per_column: 1.1,
+        }
+    }
+}
+
+/// Features of a leaf, used by the text tests (public so that they can be measured).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeafFeatures {
+    /// Height in pixels.
+    pub height: u32,
+    /// Width in pixels.
+    pub width: u32,
+    /// Ink pixels / area.
+    pub density: f32,
+    /// Mean number of ink runs in a column (over columns with ink).
+    pub runs_per_column: f32,
+}
+
+/// A leaf of the cut with its features and whether it passed the text tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leaf {
+    /// Box in image pixels.
+    pub bbox: BBox,
+    /// Its features.
+    pub features: LeafFeatures,
+    /// Whether it is kept as text.
+    pub is_text: bool,
+}
+
+/// The ink map of a gray image with the options' window and contrast.
+pub fn ink_mask(gray: &GrayImage, opts: &SegmentOptions) -> GrayImage {
+    let side = gray.width().min(gray.height()) as f32;
+    let window = ((side * opts.window_frac) as u32).clamp(9, 81) | 1;
+    let delta = opts.min_delta.max(noise_delta(gray));
+    local_contrast_mask(gray, window, delta)
+}
+
+/// Clears straight ink runs too long for a character stroke: horizontal runs longer than
+/// 1/16 of the width (at least 48 px) and vertical runs longer than 1/10 of the height (at least
+/// 64 px). These are frame lines, bar and panel edges, and they would otherwise glue the text
+/// inside highlight bars and title bars to the bar.
+fn remove_rules(mask: &mut GrayImage) {
+    let (w, h) = (mask.width() as usize, mask.height() as usize);
+    let (lh, lv) = ((w / 16).max(48), (h / 10).max(64));
+    let raw: &mut [u8] = mask.as_mut();
+    let mut clear = vec![false; w * h];
+    for y in 0..h {
+        let mut x = 0;
+        while x < w {
+            if raw[y * w + x] == 0 {
+                x += 1;
+                continue;
+            }
+            let s = x;
+            while x < w && raw[y * w + x] != 0 {
+                x += 1;
+            }
+            if x - s >= lh {
+                clear[y * w + s..y * w + x]
+                    .iter_mut()
+                    .for_each(|c| *c = true);
+            }
+        }
+    }
+    for x in 0..w {
+        let mut y = 0;
+        while y < h {
+            if raw[y * w + x] == 0 {
+                y += 1;
+                continue;
+            }
+            let s = y;
+            while y < h && raw[y * w + x] != 0 {
+                y += 1;
+            }
+            if y - s >= lv {
+                for yy in s..y {
+                    clear[yy * w + x] = true;
+                }
+            }
+        }
+    }
+    for (p, c) in raw.iter_mut().zip(clear) {
+        if c {
+            *p = 0;
+        }
+    }
+}
+
+/// Three times the median absolute horizontal difference of neighbours (a robust noise level;
+/// zero on a clean screenshot, where the minimum contrast applies).
+fn noise_delta(gray: &GrayImage) -> u8 {
+    let mut hist = [0u64; 256];
+    let raw = gray.as_raw();
+    let w = gray.width() as usize;
+    for row in raw.chunks(w.max(1)) {
+        for p in row.windows(2) {
+            hist[usize::from(p[0].abs_diff(p[1]))] += 1;
+        }
+    }
+    let total: u64 = hist.iter().sum();
+    let mut acc = 0;
+    for (v, &c) in hist.iter().enumerate() {
+        acc += c;
+        if acc * 2 >= total {
+            return (v * 3).min(80) as u8;
+        }
+    }
+    0
+}
+
+/// Segments a gray screen into text-line boxes (in reading order: top to bottom, then left to
+/// right within a band).
+pub fn segment_lines(gray: &GrayImage, opts: &SegmentOptions) -> Vec<BBox> {
+    segment_leaves(gray, opts)
+        .into_iter()
+        .filter(|l| l.is_text)
+        .map(|l| l.bbox)
+        .collect()
+}
+
+/// All leaves of the cut, text or not.
+pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
+    if gray.width() < 2 || gray.height() < 2 {
+        return Vec::new();
+    }
+    let mut mask = ink_mask(gray, opts);
+    remove_rules(&mut mask);
+    let full = PixRect {
+        x0: 0,
+        y0: 0,
+        x1: gray.width(),
+        y1: gray.height(),
+    };
+    // Pass 1 takes each piece's own height as its text height; its text-like leaves give the
+    // screen's typical line height, which caps the text height of tall (multi-line) pieces in
+    // pass 2.
+    let mut leaves = Vec::new();
+    cut(&mask, full, opts, u32::MAX, 0, &mut leaves);
+    let mut heights: Vec<u32> = leaves
+        .iter()
+        .filter(|r| is_text(&features(&mask, **r), opts))
+        .map(|r| r.h())
+        .collect();
+    if !heights.is_empty() {
+        heights.sort_unstable();
+        let line_h = heights[heights.len() / 2];
+        leaves.clear();
+        cut(&mask, full, opts, line_h, 0, &mut leaves);
+    }
+    let mut out: Vec<Leaf> = leaves
+        .into_iter()
+        .map(|r| {
+            let features = features(&mask, r);
+            Leaf {
+                bbox: r.to_bbox(),
+                features,
+                is_text: is_text(&features, opts),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| {
+        let ay = a.bbox.y + a.bbox.h / 2.0;
+        let by = b.bbox.y + b.bbox.h / 2.0;
+        if (ay - by).abs() < a.bbox.h.min(b.bbox.h) / 2.0 {
+            a.bbox.x.total_cmp(&b.bbox.x)
+        } else {
+            ay.total_cmp(&by)
+        }
+    });
+    out
+}
+
+fn is_ink(mask: &GrayImage, x: u32, y: u32) -> bool {
+    mask.as_raw()[(y * mask.width() + x) as usize] != 0
+}
+
+fn row_counts(mask: &GrayImage, r: PixRect) -> Vec<u32> {
+    let w = mask.width() as usize;
+    let raw = mask.as_raw();
+    (r.y0..r.y1)
+        .map(|y| {
+            let row = &raw[y as usize * w + r.x0 as usize..y as usize * w + r.x1 as usize];
+            row.iter().filter(|&&v| v != 0).count() as u32
+        })
+        .collect()
+}
+
+fn col_counts(mask: &GrayImage, r: PixRect) -> Vec<u32> {
+    let w = mask.width() as usize;
+    let raw = mask.as_raw();
+    let mut cols = vec![0u32; r.w() as usize];
+    for y in r.y0..r.y1 {
+        let row = &raw[y as usize * w + r.x0 as usize..y as usize * w + r.x1 as usize];
+        for (c, &v) in cols.iter_mut().zip(row) {
+            *c += u32::from(v != 0);
+        }
+    }
+    cols
+}
+
+/// The threshold Q of a projection: a share of its median non-zero count.
+fn q_of(counts: &[u32], share: f32) -> u32 {
+    let mut nz: Vec<u32> = counts.iter().copied().filter(|&c| c > 0).collect();
+    if nz.is_empty() {
+        return 0;
+    }
+    nz.sort_unstable();
+    (nz[nz.len() / 2] as f32 * share).floor() as u32
+}
+
+/// Runs of entries above `q`, as half-open index ranges.
+fn runs_above(counts: &[u32], q: u32) -> Vec<(u32, u32)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    for (i, &c) in counts.iter().enumerate() {
+        match (c > q, start) {
+            (true, None) => start = Some(i as u32),
+            (false, Some(s)) => {
+                runs.push((s, i as u32));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        runs.push((s, counts.len() as u32));
+    }
+    runs
+}
+
+fn trim(mask: &GrayImage, r: PixRect) -> Option<PixRect> {
+    let rows = row_counts(mask, r);
+    let y0 = rows.iter().position(|&c| c > 0)? as u32;
+    let y1 = rows.iter().rposition(|&c| c > 0)? as u32 + 1;
+    let r = PixRect {
+        y0: r.y0 + y0,
+        y1: r.y0 + y1,
+        ..r
+    };
+    let cols = col_counts(mask, r);
+    let x0 = cols.iter().position(|&c| c > 0)? as u32;
+    let x1 = cols.iter().rposition(|&c| c > 0)? as u32 + 1;
+    Some(PixRect {
+        x0: r.x0 + x0,
+        x1: r.x0 + x1,
+        ..r
+    })
+}
+
+fn cut(
+    mask: &GrayImage,
+    r: PixRect,
+    opts: &SegmentOptions,
+    line_h: u32,
+    depth: u32,
+    out: &mut Vec<PixRect>,
+) {
+    let Some(r) = trim(mask, r) else { return };
+    if depth > 64 {
+        out.push(r);
+        return;
+    }
+    // Horizontal projection: bands.
+    let rows = row_counts(mask, r);
+    let q = q_of(&rows, opts.q_share);
+    let bands = runs_above(&rows, q);
+    if bands.len() > 1 {
+        for (a, b) in bands {
+            cut(
+                mask,
+                PixRect {
+                    y0: r.y0 + a,
+                    y1: r.y0 + b,
+                    ..r
+                },
+                opts,
+                line_h,
+                depth + 1,
+                out,
+            );
+        }
+        return;
+    }
+    // Vertical projection: fields, split at gaps wider than a multiple of the text height.
+    // The height of the piece is the text height when the piece is one line; a piece of
+    // several interleaved lines is taller, and its text height is capped at twice the screen's
+    // typical line height.
+    let cols = col_counts(mask, r);
+    let text_h = r.h().min(line_h.saturating_mul(2));
+    let min_gap = ((text_h as f32 * opts.field_gap).ceil() as u32).max(2);
+    let q = q_of(&cols, opts.q_share);
+    let fields = runs_above(&cols, q);
+    let mut groups: Vec<(u32, u32)> = Vec::new();
+    for (a, b) in fields {
+        match groups.last_mut() {
+            Some(last) if a - last.1 < min_gap => last.1 = b,
+            _ => groups.push((a, b)),
+        }
+    }
+    if groups.len() > 1 {
+        for (a, b) in groups {
+            cut(
+                mask,
+                PixRect {
+                    x0: r.x0 + a,
+                    x1: r.x0 + b,
+                    ..r
+                },
+                opts,
+                line_h,
+                depth + 1,
+                out,
+            );
+        }
+        return;
+    }
+    out.push(r);
+}
+
+/// The leaf's features.
+fn features(mask: &GrayImage, r: PixRect) -> LeafFeatures {
+    let mut ink = 0u64;
+    let mut runs = 0u64;
+    let mut cols_with_ink = 0u64;
+    for x in r.x0..r.x1 {
+        let mut prev = false;
+        let mut col_ink = false;
+        for y in r.y0..r.y1 {
+            let v = is_ink(mask, x, y);
+            if v {
+                ink += 1;
+                col_ink = true;
+                if !prev {
+                    runs += 1;
+                }
+            }
+            prev = v;
+        }
+        cols_with_ink += u64::from(col_ink);
+    }
+    let area = (u64::from(r.w()) * u64::from(r.h())).max(1);
+    LeafFeatures {
+        height: r.h(),
+        width: r.w(),
+        density: ink as f32 / area as f32,
+        runs_per_column: runs as f32 / cols_with_ink.max(1) as f32,
+    }
+}
+
+/// The text tests.
+pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    f.height >= opts.min_height
+        && f.height <= opts.max_height
+        && f.width >= 2
+        // A thin upright stroke alone is a frame line or a bar edge, not a character.
+        && (f.width as f32) >= 0.15 * f.height as f32
+        && f.density >= opts.min_density
+        && f.density <= opts.max_density
+        && f.runs_per_column <= opts.max_runs_per_column
+        && f.runs_per_column >= opts.min_runs_per_column
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Luma;
+
+    fn blank(w: u32, h: u32, v: u8) -> GrayImage {
+        GrayImage::from_pixel(w, h, Luma([v]))
+    }
+
+    /// Draws fake "characters": vertical bars of height `h` every `pitch` pixels.
+    fn fake_text(img: &mut GrayImage, x: u32, y: u32, n: u32, h: u32, v: u8) {
+        for i in 0..n {
+            for dy in 0..h {
+                for dx in 0..2 {
+                    img.put_pixel(x + i * 6 + dx, y + dy, Luma([v]));
+                }
+                if dy == 0 || dy == h - 1 {
+                    for dx in 2..4 {
+                        img.put_pixel(x + i * 6 + dx, y + dy, Luma([v]));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn two_columns_of_lines_on_two_polarities() {
+        let mut img = blank(400, 200, 230);
+        // A dark panel on the right half with light text.
+        for y in 0..200 {
+            for x in 200..400 {
+                img.put_pixel(x, y, Luma([20]));
+            }
+        }
+        for row in 0..4 {
+            fake_text(&mut img, 20, 20 + row * 40, 10, 12, 10);
+            fake_text(&mut img, 230, 30 + row * 40, 12, 12, 240);
+        }
+        let lines = segment_lines(&img, &SegmentOptions::default());
+        assert_eq!(lines.len(), 8, "{lines:?}");
+        for l in &lines {
+            assert!((11.0..=14.0).contains(&l.h), "{l:?}");
+        }
+        // Reading order: by band, then left to right.
+        assert!(lines[0].y < lines[2].y);
+    }
+
+    #[test]
+    fn frame_lines_and_filled_bars_are_not_text() {
+        let mut img = blank(300, 120, 230);
+        for x in 10..290 {
+            img.put_pixel(x, 5, Luma([0]));
+            img.put_pixel(x, 110, Luma([0]));
+        }
+        for y in 5..111 {
+            img.put_pixel(10, y, Luma([0]));
+            img.put_pixel(289, y, Luma([0]));
+        }
+        fake_text(&mut img, 40, 50, 8, 12, 0);
+        let lines = segment_lines(&img, &SegmentOptions::default());
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        assert!(lines[0].x >= 39.0 && lines[0].x <= 41.0);
+    }
+
+    #[test]
+    fn words_stay_together_and_far_fields_split() {
+        let mut img = blank(400, 40, 230);
+        fake_text(&mut img, 10, 10, 4, 14, 0);
+        fake_text(&mut img, 10 + 24 + 6, 10, 4, 14, 0); // a word gap of 8 px (< 1.2·14)
+        fake_text(&mut img, 250, 10, 4, 14, 0); // a far field
+        let lines = segment_lines(&img, &SegmentOptions::default());
+        assert_eq!(lines.len(), 2, "{lines:?}");
+    }
+
+    #[test]
+    fn empty_and_tiny_images_give_nothing() {
+        assert!(segment_lines(&blank(1, 1, 0), &SegmentOptions::default()).is_empty());
+        assert!(segment_lines(&blank(50, 50, 128), &SegmentOptions::default()).is_empty());
+    }
+}

@@ -1,0 +1,78 @@
+//! Segmentation of whole rendered screens (every controller style) against their truth.
+
+use hmi_reader::BBox;
+use hmi_reader::segment::{SegmentOptions, segment_leaves, segment_lines};
+use hmi_synth::screen::{ScreenContent, ScreenStyle, render_screen};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn to_bbox(r: hmi_synth::draw::Rect) -> BBox {
+    BBox::new(r.x, r.y, r.w, r.h)
+}
+
+#[test]
+fn screens_split_into_their_text_lines() {
+    let opts = SegmentOptions::default();
+    let (mut truth_n, mut found, mut pred_n, mut on_text) = (0, 0, 0, 0);
+    for style in ScreenStyle::ALL {
+        for seed in 1..=3 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let content = ScreenContent::random(&mut rng, &[]);
+            let s = render_screen(style, 1280, 800, &content, &mut rng).unwrap();
+            let gray = hmi_reader::gray::to_gray(&s.image);
+            let pred = segment_lines(&gray, &opts);
+            let truth: Vec<BBox> = s.lines.iter().map(|l| to_bbox(l.bbox)).collect();
+            truth_n += truth.len();
+            // A truth line is found when predicted boxes lying inside it cover most of it.
+            for t in &truth {
+                let covered: f32 = pred
+                    .iter()
+                    .filter(|p| p.covered_by(&grow(t, 3.0)) > 0.8)
+                    .map(|p| p.area())
+                    .sum();
+                if covered >= 0.6 * t.area() {
+                    found += 1;
+                }
+            }
+            pred_n += pred.len();
+            on_text += pred
+                .iter()
+                .filter(|p| truth.iter().any(|t| p.covered_by(&grow(t, 3.0)) > 0.8))
+                .count();
+        }
+    }
+    let recall = found as f32 / truth_n as f32;
+    let precision = on_text as f32 / pred_n as f32;
+    eprintln!(
+        "segmentation on rendered screens: recall {recall:.3} ({found}/{truth_n}), precision {precision:.3} ({on_text}/{pred_n})"
+    );
+    // Measured when the thresholds were set: recall 0.78, precision 0.88 (hmi-reader/README.md).
+    assert!(recall >= 0.75, "recall {recall}");
+    assert!(precision >= 0.85, "precision {precision}");
+}
+
+#[test]
+fn widgets_are_not_read_as_text() {
+    let opts = SegmentOptions::default();
+    for style in [ScreenStyle::AxisLike, ScreenStyle::HaasLike] {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let content = ScreenContent::random(&mut rng, &[]);
+        let s = render_screen(style, 1280, 800, &content, &mut rng).unwrap();
+        let gray = hmi_reader::gray::to_gray(&s.image);
+        let leaves = segment_leaves(&gray, &opts);
+        let inside_widgets: Vec<_> = leaves
+            .iter()
+            .filter(|l| {
+                l.is_text
+                    && s.widgets
+                        .iter()
+                        .any(|w| l.bbox.covered_by(&to_bbox(*w)) > 0.9)
+            })
+            .collect();
+        assert!(inside_widgets.len() <= 1, "{style:?}: {inside_widgets:?}");
+    }
+}
+
+fn grow(b: &BBox, m: f32) -> BBox {
+    BBox::new(b.x - m, b.y - m, b.w + 2.0 * m, b.h + 2.0 * m)
+}

@@ -1,0 +1,181 @@
+//! tend: the machine-tending skill.
+
+mod read_hmi;
+mod synth;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "tend",
+    version,
+    about = "Machine-tending robot skill: finds the CNC machine, reads its HMI, reports its state"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SplitArg {
+    Train,
+    Heldout,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StyleArg {
+    Fanuc,
+    Axis,
+    Haas,
+    Segment,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Draws a synthetic HMI screen and the truth of its text lines (JSON).
+    SynthScreen {
+        /// Output image (PNG).
+        #[arg(long)]
+        out: PathBuf,
+        /// Truth file (JSON: each line's text, box and role).
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Controller family style.
+        #[arg(long, value_enum, default_value = "fanuc")]
+        style: StyleArg,
+        /// Size WxH.
+        #[arg(long, default_value = "1280x800")]
+        size: String,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Reads the text of HMI screens (screenshots or photos) or of line crops.
+    ReadHmi {
+        /// Image files (PNG, JPEG, BMP, ...).
+        images: Vec<PathBuf>,
+        /// One JSON object per image on its own line.
+        #[arg(long)]
+        json: bool,
+        /// Treat each image as one text line (a crop).
+        #[arg(long)]
+        single_line: bool,
+        /// Beam-search CTC decoding with this many beams (default: greedy).
+        #[arg(long)]
+        beam: Option<usize>,
+        /// A lexicon file (one expected word or phrase per line) for corrections.
+        #[arg(long)]
+        lexicon: Option<PathBuf>,
+        /// Find and straighten the screen in photos: auto (photos only), on, off.
+        #[arg(long, default_value = "auto")]
+        rectify: String,
+        /// The screen's corners x1,y1,...,x4,y4 (TL, TR, BR, BL) instead of finding them.
+        #[arg(long)]
+        quad: Option<String>,
+        /// A recogniser ONNX file (with its .json card beside it) instead of the bundled one.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Recognition threads (0 = one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Drop lines below this confidence.
+        #[arg(long, default_value_t = 0.0)]
+        min_confidence: f32,
+    },
+    /// Writes synthetic text-line data for training or measuring the recogniser.
+    SynthLines {
+        /// Output shard file (or folder with --preview).
+        #[arg(long)]
+        out: PathBuf,
+        /// Which fonts and texts: train or heldout (disjoint).
+        #[arg(long, value_enum)]
+        split: SplitArg,
+        /// Number of lines.
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Folders of G-code files whose lines are drawn (repeatable).
+        #[arg(long)]
+        gcode: Vec<PathBuf>,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Write PNG files and labels.tsv into --out instead of a shard.
+        #[arg(long)]
+        preview: bool,
+    },
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::SynthScreen {
+            out,
+            truth,
+            style,
+            size,
+            seed,
+        } => {
+            let style = match style {
+                StyleArg::Fanuc => hmi_synth::screen::ScreenStyle::FanucLike,
+                StyleArg::Axis => hmi_synth::screen::ScreenStyle::AxisLike,
+                StyleArg::Haas => hmi_synth::screen::ScreenStyle::HaasLike,
+                StyleArg::Segment => hmi_synth::screen::ScreenStyle::SevenSegment,
+            };
+            synth::synth_screen(&out, truth.as_deref(), style, &size, seed)
+        }
+        Command::ReadHmi {
+            images,
+            json,
+            single_line,
+            beam,
+            lexicon,
+            rectify,
+            quad,
+            model,
+            threads,
+            min_confidence,
+        } => {
+            let ok = read_hmi::run(read_hmi::Args {
+                images,
+                json,
+                single_line,
+                beam,
+                lexicon,
+                rectify,
+                quad,
+                model,
+                threads,
+                min_confidence,
+            })?;
+            if !ok {
+                std::process::exit(1);
+            }
+            Ok(())
+        }
+        Command::SynthLines {
+            out,
+            split,
+            count,
+            seed,
+            gcode,
+            threads,
+            preview,
+        } => {
+            let split = match split {
+                SplitArg::Train => hmi_synth::Split::Train,
+                SplitArg::Heldout => hmi_synth::Split::Heldout,
+            };
+            let corpus = synth::load_corpus(&gcode)?;
+            if preview {
+                synth::synth_preview(&out, split, count, seed, &corpus)
+            } else {
+                synth::synth_lines(&out, split, count, seed, &corpus, threads)
+            }
+        }
+    }
+}

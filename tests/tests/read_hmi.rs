@@ -1,0 +1,152 @@
+//! `tend read-hmi` as a user runs it: the shipped example screens, JSON output, bad input.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn tend() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tend"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn example(name: &str) -> PathBuf {
+    root().join("examples").join("screens").join(name)
+}
+
+#[test]
+fn json_has_one_object_per_image_with_lines_in_image_coordinates() {
+    let out = tend()
+        .args(["read-hmi", "--json"])
+        .arg(example("fanuc-like.png"))
+        .arg(example("haas-like.png"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let objs: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(objs.len(), 2);
+    for o in &objs {
+        assert!(o["image"].as_str().unwrap().ends_with(".png"));
+        assert!(o["elapsed_ms"].as_f64().unwrap() > 0.0);
+        let lines = o["lines"].as_array().unwrap();
+        assert!(lines.len() >= 8, "{o}");
+        for l in lines {
+            let b: Vec<i64> = l["bbox"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_i64().unwrap())
+                .collect();
+            assert!(
+                b[0] >= 0 && b[1] >= 0 && b[0] + b[2] <= 1280 && b[1] + b[3] <= 800,
+                "{l}"
+            );
+            let c = l["confidence"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&c));
+        }
+    }
+}
+
+#[test]
+fn bad_files_are_named_and_the_others_still_read() {
+    let dir = std::env::temp_dir().join(format!("tend-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = dir.join("notes.png");
+    std::fs::write(&text, "this is not an image").unwrap();
+    let good = std::fs::read(example("fanuc-like.png")).unwrap();
+    let truncated = dir.join("truncated.png");
+    std::fs::write(&truncated, &good[..good.len() / 3]).unwrap();
+    let missing = dir.join("missing.png");
+    let out = tend()
+        .args(["read-hmi", "--json"])
+        .arg(&text)
+        .arg(&truncated)
+        .arg(&missing)
+        .arg(example("fanuc-like.png"))
+        .output()
+        .unwrap();
+    assert!(
+        !out.status.success(),
+        "a bad file makes the exit code non-zero"
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    for p in [&text, &truncated, &missing] {
+        assert!(
+            stderr.contains(&p.display().to_string()),
+            "stderr names {}: {stderr}",
+            p.display()
+        );
+    }
+    assert!(stderr.contains("not an image"), "{stderr}");
+    assert!(stderr.contains("corrupt or truncated"), "{stderr}");
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    let objs: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(objs.len(), 4);
+    assert!(objs[..3].iter().all(|o| o["error"].is_string()));
+    assert!(
+        objs[3]["lines"].as_array().unwrap().len() >= 8,
+        "the good image is still read"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn single_line_mode_reads_a_crop_as_one_line() {
+    let img = image::open(example("fanuc-like.png")).unwrap().to_rgb8();
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(example("fanuc-like.json")).unwrap())
+            .unwrap();
+    let line = &truth["lines"][1];
+    let b: Vec<u32> = line["bbox"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap() as u32)
+        .collect();
+    let (m, mh) = (b[3] / 6, b[3] / 3);
+    let crop = image::imageops::crop_imm(&img, b[0] - mh, b[1] - m, b[2] + 2 * mh, b[3] + 2 * m)
+        .to_image();
+    let path = std::env::temp_dir().join(format!("tend-crop-{}.png", std::process::id()));
+    crop.save(&path).unwrap();
+    let out = tend()
+        .args(["read-hmi", "--json", "--single-line"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let o: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let lines = o["lines"].as_array().unwrap();
+    assert_eq!(lines.len(), 1);
+    assert_eq!(lines[0]["text"], line["text"], "{o}");
+    std::fs::remove_file(&path).ok();
+}
+
+#[test]
+fn wrong_options_explain_themselves() {
+    let out = tend()
+        .args(["read-hmi", "--quad", "1,2,3"])
+        .arg(example("fanuc-like.png"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("eight numbers"));
+    let out = tend()
+        .args(["read-hmi", "--rectify", "sideways"])
+        .arg(example("fanuc-like.png"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("auto, on or off"));
+}
