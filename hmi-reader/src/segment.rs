@@ -217,16 +217,30 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
             }
         })
         .collect();
-    out.sort_by(|a, b| {
-        let ay = a.bbox.y + a.bbox.h / 2.0;
-        let by = b.bbox.y + b.bbox.h / 2.0;
-        if (ay - by).abs() < a.bbox.h.min(b.bbox.h) / 2.0 {
-            a.bbox.x.total_cmp(&b.bbox.x)
-        } else {
-            ay.total_cmp(&by)
-        }
-    });
+    reading_order(&mut out);
     out
+}
+
+/// Sorts leaves into reading order: rows top to bottom (a leaf joins the current row when its
+/// vertical centre lies within half a height of the row's first leaf), left to right in a row.
+fn reading_order(leaves: &mut Vec<Leaf>) {
+    let centre = |l: &Leaf| l.bbox.y + l.bbox.h / 2.0;
+    leaves.sort_by(|a, b| centre(a).total_cmp(&centre(b)));
+    let mut rows: Vec<Vec<Leaf>> = Vec::new();
+    for l in leaves.drain(..) {
+        match rows.last_mut() {
+            Some(row)
+                if (centre(&l) - centre(&row[0])).abs() < row[0].bbox.h.min(l.bbox.h) / 2.0 =>
+            {
+                row.push(l)
+            }
+            _ => rows.push(vec![l]),
+        }
+    }
+    for mut row in rows {
+        row.sort_by(|a, b| a.bbox.x.total_cmp(&b.bbox.x));
+        leaves.extend(row);
+    }
 }
 
 fn is_ink(mask: &GrayImage, x: u32, y: u32) -> bool {
@@ -491,6 +505,26 @@ mod tests {
         fake_text(&mut img, 250, 10, 4, 14, 0); // a far field
         let lines = segment_lines(&img, &SegmentOptions::default());
         assert_eq!(lines.len(), 2, "{lines:?}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn reading_order_is_a_permutation_and_never_panics(
+            boxes in proptest::collection::vec((0f32..500., 0f32..500., 1f32..60., 1f32..60.), 0..60)
+        ) {
+            let f = LeafFeatures { height: 1, width: 1, density: 0.0, runs_per_column: 0.0 };
+            let mut leaves: Vec<Leaf> = boxes.iter()
+                .map(|&(x, y, w, h)| Leaf { bbox: BBox::new(x, y, w, h), features: f, is_text: true })
+                .collect();
+            let n = leaves.len();
+            reading_order(&mut leaves);
+            proptest::prop_assert_eq!(leaves.len(), n);
+            let mut before: Vec<(u32, u32)> = boxes.iter().map(|b| (b.0.to_bits(), b.1.to_bits())).collect();
+            let mut after: Vec<(u32, u32)> = leaves.iter().map(|l| (l.bbox.x.to_bits(), l.bbox.y.to_bits())).collect();
+            before.sort_unstable();
+            after.sort_unstable();
+            proptest::prop_assert_eq!(before, after);
+        }
     }
 
     #[test]
