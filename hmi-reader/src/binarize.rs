@@ -260,7 +260,7 @@ mod tests {
     fn adaptive_ignores_a_light_gradient_that_defeats_a_global_threshold() {
         // Dark strokes on a background that brightens strongly from left to right (glare).
         let img = GrayImage::from_fn(200, 20, |x, y| {
-            let bg = 40 + (x as u32 * 200 / 200) as u8;
+            let bg = 40 + (x * 200 / 200) as u8;
             Luma([if x % 10 == 5 && (5..15).contains(&y) {
                 bg.saturating_sub(35)
             } else {

@@ -100,10 +100,10 @@ pub fn beam_search(p: Probs<'_>, width: usize) -> Vec<DecodedChar> {
                 b.p_blank += pb;
                 b.p_char += pc;
                 // Keep the more confident alignment of the last character.
-                if let (Some(l), Some(n)) = (b.prefix.last_mut(), prefix.last()) {
-                    if n.confidence > l.confidence {
-                        *l = *n;
-                    }
+                if let (Some(l), Some(n)) = (b.prefix.last_mut(), prefix.last())
+                    && n.confidence > l.confidence
+                {
+                    *l = *n;
                 }
             } else {
                 next.push(Beam {

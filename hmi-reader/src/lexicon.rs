@@ -103,13 +103,13 @@ impl Lexicon {
         if self.is_empty() || text.trim().is_empty() || looks_numeric(text) {
             return None;
         }
-        if let Some((i, lev, jw)) = self.best(text) {
-            if self.accept(lev, jw) {
-                return (self.entries[i] != text).then(|| Correction {
-                    text: self.entries[i].clone(),
-                    similarity: lev,
-                });
-            }
+        if let Some((i, lev, jw)) = self.best(text)
+            && self.accept(lev, jw)
+        {
+            return (self.entries[i] != text).then(|| Correction {
+                text: self.entries[i].clone(),
+                similarity: lev,
+            });
         }
         let mut changed = false;
         let mut min_sim = 1.0f64;

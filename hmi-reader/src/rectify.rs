@@ -102,10 +102,10 @@ pub fn find_screen(img: &RgbImage, min_area: f32) -> Option<Quad> {
             ext(&|x, y| x - y, false),
         ];
         let pts: Vec<(f32, f32)> = corners.iter().flatten().copied().collect();
-        if let Some(q) = order_quad(&pts) {
-            if is_convex(&q) {
-                best = Some((area, q));
-            }
+        if let Some(q) = order_quad(&pts)
+            && is_convex(&q)
+        {
+            best = Some((area, q));
         }
     }
     best.map(|b| b.1)

@@ -27,8 +27,9 @@ pub fn homography(from: [(f64, f64); 4], to: [(f64, f64); 4]) -> Option<Homograp
         for r in 0..8 {
             if r != col {
                 let f = a[r][col] / a[col][col];
-                for c in col..9 {
-                    a[r][c] -= f * a[col][c];
+                let pivot_row = a[col];
+                for (v, p) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
+                    *v -= f * p;
                 }
             }
         }
@@ -238,8 +239,8 @@ pub fn occlusion<R: Rng>(img: &mut Rgb32FImage, rng: &mut R, alpha: f32) {
             y as f32 - (pos + slope * x as f32)
         };
         if d.abs() < thick / 2.0 {
-            for c in 0..3 {
-                p.0[c] = p.0[c] * (1.0 - alpha) + color[c] * alpha;
+            for (v, c) in p.0.iter_mut().zip(color) {
+                *v = *v * (1.0 - alpha) + c * alpha;
             }
         }
     }

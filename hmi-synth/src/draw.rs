@@ -117,8 +117,8 @@ pub fn draw_text(
                 drawn = true;
                 let a = (cov * alpha).clamp(0.0, 1.0);
                 let p = canvas.get_pixel_mut(px_x as u32, px_y as u32);
-                for k in 0..3 {
-                    p.0[k] = p.0[k] * (1.0 - a) + color[k] * a;
+                for (v, c) in p.0.iter_mut().zip(color) {
+                    *v = *v * (1.0 - a) + c * a;
                 }
             });
             if drawn && c != ' ' {

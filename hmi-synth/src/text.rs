@@ -21,7 +21,7 @@ pub fn split_of(text: &str) -> Split {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    if h % 8 == 0 {
+    if h.is_multiple_of(8) {
         Split::Heldout
     } else {
         Split::Train
