@@ -4,7 +4,7 @@
 
 use crate::error::ReaderError;
 use crate::gray::{stretch_contrast, to_gray};
-use image::{GrayImage, Rgb, RgbImage, imageops};
+use image::{Rgb, RgbImage, imageops};
 use imageproc::contours::{BorderType, find_contours};
 use imageproc::geometric_transformations::{Border, Interpolation, Projection, warp_into};
 use imageproc::geometry::{approximate_polygon_dp, arc_length, contour_area};
@@ -202,11 +202,6 @@ pub fn box_to_frame(p: &Projection, b: crate::BBox) -> crate::BBox {
     let x1 = mapped.iter().map(|m| m.0).fold(f32::NEG_INFINITY, f32::max);
     let y1 = mapped.iter().map(|m| m.1).fold(f32::NEG_INFINITY, f32::max);
     crate::BBox::new(x0, y0, x1 - x0, y1 - y0)
-}
-
-/// Gray version of an image, for callers that only have RGB.
-pub fn gray_of(img: &RgbImage) -> GrayImage {
-    to_gray(img)
 }
 
 #[cfg(test)]
