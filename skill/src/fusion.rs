@@ -29,6 +29,10 @@ pub struct FusionConfig {
     pub min_votes_unsure: usize,
     /// How many times the weight of any rival a new state must hold (≥ 1).
     pub lead: f32,
+    /// Frames a new machine state needs when the current state has not been read once in a
+    /// full window: the old state's absence is evidence too, so the switch can come sooner.
+    /// At most `min_votes`.
+    pub min_votes_absent: usize,
 }
 
 impl Default for FusionConfig {
@@ -38,6 +42,7 @@ impl Default for FusionConfig {
             min_votes: 4,
             min_votes_unsure: 8,
             lead: 1.0,
+            min_votes_absent: 3,
         }
     }
 }
@@ -62,6 +67,12 @@ impl FusionConfig {
                     self.window
                 ));
             }
+        }
+        if self.min_votes_absent == 0 || self.min_votes_absent > self.min_votes {
+            p.push(format!(
+                "fusion.min_votes_absent = {}: use 1 to fusion.min_votes ({})",
+                self.min_votes_absent, self.min_votes
+            ));
         }
         if !(self.lead >= 1.0 && self.lead <= 100.0) {
             p.push(format!("fusion.lead = {}: use 1 to 100", self.lead));
@@ -205,6 +216,17 @@ impl Fuser {
             }
         }
         tally.sort_by(|a, b| b.1.total_cmp(&a.1));
+        // A full window in which the current state is rarely read: a rival needs fewer frames,
+        // `min_votes_absent` plus one for each frame of the current state.
+        let need = if self.window.len() == self.cfg.window {
+            let current = tally
+                .iter()
+                .find(|t| t.0 == self.state.execution)
+                .map_or(0, |t| t.2);
+            self.cfg.min_votes.min(self.cfg.min_votes_absent + current)
+        } else {
+            self.cfg.min_votes
+        };
         let leads = |i: usize, among: &dyn Fn(Execution) -> bool| {
             let (e, w, _) = tally[i];
             tally
@@ -213,7 +235,7 @@ impl Fuser {
         };
         for (i, &(e, w, n)) in tally.iter().enumerate() {
             let ok = if e.is_known() {
-                n >= self.cfg.min_votes && leads(i, &|x| x.is_known())
+                n >= need && leads(i, &|x| x.is_known())
             } else {
                 n >= self.cfg.min_votes_unsure && leads(i, &|_| true)
             };
@@ -416,6 +438,49 @@ mod tests {
     }
 
     #[test]
+    fn a_state_missing_from_a_full_window_gives_way_sooner() {
+        use Execution::*;
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 10, Active);
+        // Three FEED_HOLD frames among unsure ones, and not one ACTIVE frame in the window:
+        // FEED_HOLD wins on min_votes_absent (3) frames, before it has min_votes (4).
+        let frames = [
+            Unknown,
+            FeedHold,
+            Unavailable,
+            Unavailable,
+            FeedHold,
+            Unknown,
+            Unknown,
+        ];
+        let mut ev = Vec::new();
+        for (i, e) in (10..).zip(frames) {
+            ev.extend(f.push(obs(i, e)));
+        }
+        assert!(
+            ev.is_empty(),
+            "the window still holds ACTIVE frames: {ev:?}"
+        );
+        for (i, e) in (17..).zip([Unavailable, Unknown, Unknown, FeedHold]) {
+            ev.extend(f.push(obs(i, e)));
+        }
+        assert_eq!(ev.len(), 1, "{ev:?}");
+        assert_eq!(ev[0].state.execution, FeedHold);
+        assert_eq!(ev[0].state.evidence.frames, vec![11, 14, 20]);
+        // The same three frames with the current state read twice in the window: no change.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 10, Active);
+        let frames = [
+            FeedHold, Active, Unknown, FeedHold, Unknown, Active, FeedHold, Unknown,
+        ];
+        let ev: Vec<_> = (10..)
+            .zip(frames)
+            .filter_map(|(i, e)| f.push(obs(i, e)))
+            .collect();
+        assert!(ev.is_empty(), "{ev:?}");
+    }
+
+    #[test]
     fn config_problems_are_reported_together() {
         assert!(FusionConfig::default().problems().is_empty());
         let p = FusionConfig {
@@ -423,9 +488,10 @@ mod tests {
             min_votes: 0,
             min_votes_unsure: 9,
             lead: 0.5,
+            min_votes_absent: 0,
         }
         .problems();
-        assert_eq!(p.len(), 3, "{p:?}");
+        assert_eq!(p.len(), 4, "{p:?}");
         assert!(p.iter().any(|s| s.contains("min_votes_unsure = 9")));
     }
 }

@@ -67,6 +67,7 @@ pub fn measure(cfg: FusionConfig, a: &Args) -> Outcome {
         let mut fuser = Fuser::new(cfg);
         let mut change_at = 0usize;
         let mut reported_current = false;
+        let mut seen: Vec<Execution> = Vec::new();
         for (i, &t) in truth.iter().enumerate() {
             if i > 0 && t != truth[i - 1] {
                 // Changes in the sequence's last 2 s have no time to be reported: not counted.
@@ -102,6 +103,7 @@ pub fn measure(cfg: FusionConfig, a: &Args) -> Outcome {
                     lines: Vec::new(),
                 }
             };
+            seen.push(obs.execution);
             if let Some(ev) = fuser.push(obs) {
                 let first_state = change_at == 0 && !reported_current;
                 if ev.state.execution == t && !reported_current {
@@ -109,13 +111,24 @@ pub fn measure(cfg: FusionConfig, a: &Args) -> Outcome {
                     if !first_state && change_at + (2.0 * a.rate) as usize <= a.frames {
                         out.reported += 1;
                         out.latencies.push(i - change_at);
+                        if std::env::var_os("TEND_FUSION_DEBUG").is_some()
+                            && (i - change_at) as f64 >= a.rate
+                        {
+                            eprintln!(
+                                "slow change {} at {change_at}, reported {i}: {:?}",
+                                t,
+                                &seen[change_at.saturating_sub(12)..=i]
+                            );
+                        }
                     }
                 } else {
                     out.false_changes += 1;
                     if std::env::var_os("TEND_FUSION_DEBUG").is_some() {
                         eprintln!(
-                            "false change at frame {i}: {} -> {} (truth {t}, changed at {change_at})",
-                            ev.previous, ev.state.execution
+                            "false change at frame {i}: {} -> {} (truth {t}, changed at {change_at}): {:?}",
+                            ev.previous,
+                            ev.state.execution,
+                            &seen[i.saturating_sub(14)..=i]
                         );
                     }
                 }
@@ -139,17 +152,20 @@ pub fn run(a: Args) -> Result<()> {
         a.unreadable * 100.0
     );
     println!(
-        "| window | min_votes | min_votes_unsure | lead | changes | reported | false changes | latency median | p99 | max | within 1 s |"
+        "| window | min_votes | min_votes_absent | min_votes_unsure | lead | changes | reported | false changes | latency median | p99 | max | within 1 s |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for window in [6usize, 8, 10, 12] {
-        for (min_votes, lead) in [
-            (3, 1.0f32),
-            (3, 2.0),
-            (4, 1.0),
-            (4, 2.0),
-            (5, 1.0),
-            (5, 2.0),
+        for (min_votes, absent, lead) in [
+            (3, 3, 1.0f32),
+            (3, 3, 2.0),
+            (4, 4, 1.0),
+            (4, 4, 2.0),
+            (4, 3, 1.0),
+            (4, 2, 1.0),
+            (5, 5, 1.0),
+            (5, 3, 1.0),
+            (5, 4, 1.0),
         ] {
             let min_votes_unsure = (window * 4).div_ceil(5);
             let cfg = FusionConfig {
@@ -157,9 +173,10 @@ pub fn run(a: Args) -> Result<()> {
                 min_votes,
                 min_votes_unsure,
                 lead,
+                min_votes_absent: absent,
             };
             if let Ok(only) = std::env::var("TEND_FUSION_ONLY")
-                && only != format!("{window},{min_votes},{lead}")
+                && only != format!("{window},{min_votes},{absent},{lead}")
             {
                 continue;
             }
@@ -179,7 +196,7 @@ pub fn run(a: Args) -> Result<()> {
                 ""
             };
             println!(
-                "| {window} | {min_votes} | {min_votes_unsure} | {lead}{default} | {} | {} | {} | {:.1} s | {:.1} s | {:.1} s | {:.2} % |",
+                "| {window} | {min_votes} | {absent} | {min_votes_unsure} | {lead}{default} | {} | {} | {} | {:.1} s | {:.1} s | {:.1} s | {:.2} % |",
                 o.changes,
                 o.reported,
                 o.false_changes,
