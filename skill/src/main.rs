@@ -3,6 +3,7 @@
 mod arm;
 mod fusion;
 mod fusion_tradeoff;
+mod hub;
 mod read_hmi;
 mod sim_dobot;
 mod sim_record;
