@@ -1,1 +1,187 @@
-//! The Siamese RPN tracker (machine and HMI). See README.md: it arrives with its own issue.
+//! Keeping the tended machine and its HMI screen in view: the tracker interface, its state
+//! (Tracking / Uncertain / Lost) and global re-detection.
+//!
+//! * [`Tracker`]: what the pipeline needs of a tracker.
+//! * [`ncc::NccTracker`]: normalised cross-correlation at three scales with a slowly updated
+//!   template and re-detection over a scale pyramid; the classical baseline.
+//!
+//! The Siamese RPN model of seed 002 (see README.md) implements the same trait when it is
+//! trained.
+#![warn(missing_docs)]
+
+pub mod ncc;
+
+pub use ncc::{NccConfig, NccTracker};
+
+/// An axis-aligned box in frame pixels (top-left origin).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rect {
+    /// Left.
+    pub x: f32,
+    /// Top.
+    pub y: f32,
+    /// Width.
+    pub w: f32,
+    /// Height.
+    pub h: f32,
+}
+
+impl Rect {
+    /// A box from its left, top, width and height.
+    pub fn new(x: f32, y: f32, w: f32, h: f32) -> Self {
+        Rect { x, y, w, h }
+    }
+
+    /// Its centre.
+    pub fn centre(&self) -> (f32, f32) {
+        (self.x + self.w / 2.0, self.y + self.h / 2.0)
+    }
+
+    /// Intersection over union with another box.
+    pub fn iou(&self, o: &Rect) -> f32 {
+        let ix = (self.x + self.w).min(o.x + o.w) - self.x.max(o.x);
+        let iy = (self.y + self.h).min(o.y + o.h) - self.y.max(o.y);
+        if ix <= 0.0 || iy <= 0.0 {
+            return 0.0;
+        }
+        let i = ix * iy;
+        i / (self.w * self.h + o.w * o.h - i)
+    }
+
+    /// The share of the box inside a frame of this size.
+    pub fn visible_share(&self, fw: f32, fh: f32) -> f32 {
+        let ix = (self.x + self.w).min(fw) - self.x.max(0.0);
+        let iy = (self.y + self.h).min(fh) - self.y.max(0.0);
+        if ix <= 0.0 || iy <= 0.0 || self.w <= 0.0 || self.h <= 0.0 {
+            return 0.0;
+        }
+        ix * iy / (self.w * self.h)
+    }
+
+    /// The box cut to a frame of this size (at least 1 pixel each way).
+    pub fn clamped(&self, fw: f32, fh: f32) -> Rect {
+        let x = self.x.clamp(0.0, fw - 1.0);
+        let y = self.y.clamp(0.0, fh - 1.0);
+        let w = (self.x + self.w).min(fw) - x;
+        let h = (self.y + self.h).min(fh) - y;
+        Rect::new(x, y, w.max(1.0), h.max(1.0))
+    }
+}
+
+/// How sure the tracker is that it still sees its target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrackState {
+    /// The target is where the box says.
+    Tracking,
+    /// The match is weak (occlusion, blur, a fast turn); the box is the best guess.
+    Uncertain,
+    /// The target is not in the frame, or not found for several frames: re-detect.
+    Lost,
+}
+
+impl TrackState {
+    /// Upper-case word for logs and files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TrackState::Tracking => "TRACKING",
+            TrackState::Uncertain => "UNCERTAIN",
+            TrackState::Lost => "LOST",
+        }
+    }
+}
+
+/// One tracking result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Track {
+    /// The box.
+    pub rect: Rect,
+    /// Score 0..=1.
+    pub score: f32,
+    /// The state.
+    pub state: TrackState,
+}
+
+/// A single-target tracker.
+pub trait Tracker: Send {
+    /// Starts on `rect` in `frame`.
+    fn init(&mut self, frame: &Gray, rect: Rect);
+    /// Follows the target into the next frame.
+    fn update(&mut self, frame: &Gray) -> Track;
+    /// Looks for the target in the whole frame; `None` when it is not there.
+    fn redetect(&mut self, frame: &Gray) -> Option<Track>;
+    /// The state after the last call.
+    fn state(&self) -> TrackState;
+}
+
+/// A gray image with values in 0..=1, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gray {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height` values.
+    pub data: Vec<f32>,
+}
+
+impl Gray {
+    /// From interleaved 8-bit RGB (`3 * width * height` bytes; a shorter buffer gives black
+    /// pixels where it ends).
+    pub fn from_rgb8(width: u32, height: u32, rgb: &[u8]) -> Self {
+        let n = width as usize * height as usize;
+        let mut data = vec![0f32; n];
+        for (d, p) in data.iter_mut().zip(rgb.chunks_exact(3)) {
+            *d = (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32) / 255.0;
+        }
+        Gray {
+            width,
+            height,
+            data,
+        }
+    }
+
+    /// Bilinear sample at (x, y) in pixel-centre coordinates, clamped at the border.
+    fn at(&self, x: f32, y: f32) -> f32 {
+        let w = self.width as usize;
+        let h = self.height as usize;
+        if w == 0 || h == 0 {
+            return 0.0;
+        }
+        let x = (x - 0.5).clamp(0.0, (w - 1) as f32);
+        let y = (y - 0.5).clamp(0.0, (h - 1) as f32);
+        let x0 = x as usize;
+        let y0 = y as usize;
+        let x1 = (x0 + 1).min(w - 1);
+        let y1 = (y0 + 1).min(h - 1);
+        let fx = x - x0 as f32;
+        let fy = y - y0 as f32;
+        let r0 = self.data[y0 * w + x0] * (1.0 - fx) + self.data[y0 * w + x1] * fx;
+        let r1 = self.data[y1 * w + x0] * (1.0 - fx) + self.data[y1 * w + x1] * fx;
+        r0 * (1.0 - fy) + r1 * fy
+    }
+
+    /// The window `r` of the frame resampled to `w × h` (area-averaged when shrinking, so that
+    /// small working copies do not alias). Outside the frame the border pixels repeat.
+    pub fn resample(&self, r: Rect, w: usize, h: usize) -> Vec<f32> {
+        let sx = r.w / w.max(1) as f32;
+        let sy = r.h / h.max(1) as f32;
+        let kx = (sx.ceil() as usize).clamp(1, 4);
+        let ky = (sy.ceil() as usize).clamp(1, 4);
+        let mut out = vec![0f32; w * h];
+        let norm = 1.0 / (kx * ky) as f32;
+        for oy in 0..h {
+            for ox in 0..w {
+                let mut acc = 0f32;
+                for j in 0..ky {
+                    let y = r.y + (oy as f32 + (j as f32 + 0.5) / ky as f32) * sy;
+                    for i in 0..kx {
+                        let x = r.x + (ox as f32 + (i as f32 + 0.5) / kx as f32) * sx;
+                        acc += self.at(x, y);
+                    }
+                }
+                out[oy * w + ox] = acc * norm;
+            }
+        }
+        out
+    }
+}

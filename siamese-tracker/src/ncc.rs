@@ -1,0 +1,410 @@
+//! A correlation tracker: normalised cross-correlation of a gray template over a search window,
+//! at three scales, with a slowly updated template, a Tracking / Uncertain / Lost state and
+//! global re-detection over a scale pyramid of the whole frame.
+//!
+//! This is the classical baseline the pipeline runs until the Siamese model is trained; it
+//! shares the [`Tracker`](crate::Tracker) interface with it. Normalised correlation is
+//! invariant to the gain and offset of the camera's exposure, which is what changes most between
+//! frames of one machine; it is not invariant to large rotations or out-of-plane turns, which
+//! the slow template update follows when they are gradual.
+
+use crate::{Gray, Rect, Track, TrackState, Tracker};
+
+/// Settings of the correlation tracker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NccConfig {
+    /// The template's long side in working pixels.
+    pub template_side: u32,
+    /// The search window is this many box sizes wide and high, centred on the last box.
+    pub search_factor: f32,
+    /// Scale step tried each frame (the box grows or shrinks by up to this factor).
+    pub scale_step: f32,
+    /// Correlation at or above which the target is Tracking.
+    pub track_threshold: f32,
+    /// Correlation below which the target is Lost (between the two: Uncertain).
+    pub lost_threshold: f32,
+    /// Frames below `lost_threshold` (or mostly out of view) before the state is Lost.
+    pub lost_after: u32,
+    /// Share of the new appearance blended into the template on a confident frame.
+    pub update_rate: f32,
+    /// Correlation a global re-detection needs to be believed.
+    pub redetect_threshold: f32,
+}
+
+impl Default for NccConfig {
+    fn default() -> Self {
+        NccConfig {
+            template_side: 40,
+            search_factor: 2.2,
+            scale_step: 1.06,
+            track_threshold: 0.55,
+            lost_threshold: 0.35,
+            lost_after: 2,
+            update_rate: 0.08,
+            redetect_threshold: 0.6,
+        }
+    }
+}
+
+/// The correlation tracker of one target.
+#[derive(Clone, Debug)]
+pub struct NccTracker {
+    cfg: NccConfig,
+    /// Template size in working pixels.
+    tw: usize,
+    th: usize,
+    /// The first template (zero mean, unit norm) and the current one.
+    first: Vec<f32>,
+    current: Vec<f32>,
+    /// Box in frame pixels.
+    rect: Rect,
+    /// Aspect ratio of the target (w / h), kept fixed.
+    aspect: f32,
+    bad_frames: u32,
+    state: TrackState,
+    score: f32,
+    initialised: bool,
+}
+
+impl NccTracker {
+    /// A tracker with these settings; call [`Tracker::init`] before use.
+    pub fn new(cfg: NccConfig) -> Self {
+        NccTracker {
+            cfg,
+            tw: 1,
+            th: 1,
+            first: Vec::new(),
+            current: Vec::new(),
+            rect: Rect::new(0.0, 0.0, 1.0, 1.0),
+            aspect: 1.0,
+            bad_frames: 0,
+            state: TrackState::Lost,
+            score: 0.0,
+            initialised: false,
+        }
+    }
+
+    fn template_size(&self, r: Rect) -> (usize, usize) {
+        let side = self.cfg.template_side as f32;
+        if r.w >= r.h {
+            (side as usize, ((side * r.h / r.w).round() as usize).max(4))
+        } else {
+            (((side * r.w / r.h).round() as usize).max(4), side as usize)
+        }
+    }
+
+    /// Best match of `tmpl` for boxes of width `bw` (height from the aspect) whose centre lies in
+    /// `region` (frame pixels); returns (correlation, box).
+    fn search(&self, frame: &Gray, tmpl: &[f32], region: Rect, bw: f32) -> Option<(f32, Rect)> {
+        let bh = bw / self.aspect;
+        // Working scale: the box maps onto the template.
+        let s = self.tw as f32 / bw;
+        // The window of frame pixels that holds every candidate box.
+        let win = Rect::new(
+            region.x - bw / 2.0,
+            region.y - bh / 2.0,
+            region.w + bw,
+            region.h + bh,
+        );
+        let ww = (win.w * s).round() as usize;
+        let wh = (win.h * s).round() as usize;
+        if ww < self.tw || wh < self.th || ww * wh > 4_000_000 {
+            return None;
+        }
+        let img = frame.resample(win, ww, wh);
+        let (c, x, y) = best_ncc(&img, ww, wh, tmpl, self.tw, self.th)?;
+        let rect = Rect::new(win.x + x as f32 / s, win.y + y as f32 / s, bw, bh);
+        Some((c, rect))
+    }
+
+    fn template_at(&self, frame: &Gray, r: Rect) -> Vec<f32> {
+        let mut t = frame.resample(r, self.tw, self.th);
+        normalise(&mut t);
+        t
+    }
+
+    /// The current box and score without a new frame.
+    pub fn last(&self) -> Track {
+        Track {
+            rect: self.rect,
+            score: self.score,
+            state: self.state,
+        }
+    }
+}
+
+impl Tracker for NccTracker {
+    fn init(&mut self, frame: &Gray, rect: Rect) {
+        let rect = rect.clamped(frame.width as f32, frame.height as f32);
+        (self.tw, self.th) = self.template_size(rect);
+        self.aspect = rect.w / rect.h;
+        self.rect = rect;
+        self.first = self.template_at(frame, rect);
+        self.current = self.first.clone();
+        self.bad_frames = 0;
+        self.state = TrackState::Tracking;
+        self.score = 1.0;
+        self.initialised = true;
+    }
+
+    fn update(&mut self, frame: &Gray) -> Track {
+        if !self.initialised {
+            return self.last();
+        }
+        let r = self.rect;
+        let (cx, cy) = r.centre();
+        let region = Rect::new(
+            cx - r.w * (self.cfg.search_factor - 1.0) / 2.0,
+            cy - r.h * (self.cfg.search_factor - 1.0) / 2.0,
+            r.w * (self.cfg.search_factor - 1.0),
+            r.h * (self.cfg.search_factor - 1.0),
+        );
+        let mut best: Option<(f32, Rect)> = None;
+        for k in [1.0 / self.cfg.scale_step, 1.0, self.cfg.scale_step] {
+            if let Some((c, b)) = self.search(frame, &self.current, region, r.w * k) {
+                // A small preference for keeping the size: scale changes must earn it.
+                let c = if k == 1.0 { c + 0.01 } else { c };
+                if best.is_none_or(|(bc, _)| c > bc) {
+                    best = Some((c, b));
+                }
+            }
+        }
+        let fw = frame.width as f32;
+        let fh = frame.height as f32;
+        match best {
+            Some((c, b)) => {
+                let visible = b.visible_share(fw, fh);
+                self.score = (c * visible).clamp(0.0, 1.0);
+                if self.score >= self.cfg.lost_threshold {
+                    self.rect = b;
+                }
+                if self.score >= self.cfg.track_threshold {
+                    self.bad_frames = 0;
+                    self.state = TrackState::Tracking;
+                    if visible > 0.95 {
+                        let fresh = self.template_at(frame, b);
+                        let a = self.cfg.update_rate;
+                        for (t, f) in self.current.iter_mut().zip(&fresh) {
+                            *t = (1.0 - a) * *t + a * f;
+                        }
+                        normalise(&mut self.current);
+                    }
+                } else if self.score >= self.cfg.lost_threshold {
+                    self.bad_frames = 0;
+                    self.state = TrackState::Uncertain;
+                } else {
+                    self.bad_frames += 1;
+                    self.state = if self.bad_frames >= self.cfg.lost_after {
+                        TrackState::Lost
+                    } else {
+                        TrackState::Uncertain
+                    };
+                }
+            }
+            None => {
+                self.score = 0.0;
+                self.bad_frames += 1;
+                if self.bad_frames >= self.cfg.lost_after {
+                    self.state = TrackState::Lost;
+                }
+            }
+        }
+        self.last()
+    }
+
+    fn redetect(&mut self, frame: &Gray) -> Option<Track> {
+        if !self.initialised {
+            return None;
+        }
+        let fw = frame.width as f32;
+        let fh = frame.height as f32;
+        let mut best: Option<(f32, Rect)> = None;
+        // Box widths from a tenth of the frame to nearly all of it, in steps of 1.25.
+        let mut bw = (fw * 0.06).max(self.tw as f32);
+        while bw <= fw * 0.95 && bw / self.aspect <= fh * 0.98 {
+            let bh = bw / self.aspect;
+            let region = Rect::new(bw / 2.0, bh / 2.0, fw - bw, fh - bh);
+            for t in [&self.first, &self.current] {
+                if let Some((c, b)) = self.search(frame, t, region, bw)
+                    && best.is_none_or(|(bc, _)| c > bc)
+                {
+                    best = Some((c, b));
+                }
+            }
+            bw *= 1.25;
+        }
+        let (c, b) = best?;
+        if c < self.cfg.redetect_threshold {
+            return None;
+        }
+        self.rect = b;
+        self.score = c;
+        self.state = TrackState::Tracking;
+        self.bad_frames = 0;
+        // Start again from the template that was set up, not from what drifted.
+        self.current = self.first.clone();
+        Some(self.last())
+    }
+
+    fn state(&self) -> TrackState {
+        self.state
+    }
+}
+
+/// Zero mean, unit norm (all zeros for a flat patch).
+fn normalise(t: &mut [f32]) {
+    let n = t.len().max(1) as f32;
+    let mean = t.iter().sum::<f32>() / n;
+    let mut ss = 0.0f32;
+    for v in t.iter_mut() {
+        *v -= mean;
+        ss += *v * *v;
+    }
+    let norm = ss.sqrt();
+    if norm > 1e-6 {
+        for v in t.iter_mut() {
+            *v /= norm;
+        }
+    }
+}
+
+/// The position of the best normalised cross-correlation of a normalised template over an
+/// image: (correlation, x, y) of the template's top-left corner.
+fn best_ncc(
+    img: &[f32],
+    iw: usize,
+    ih: usize,
+    t: &[f32],
+    tw: usize,
+    th: usize,
+) -> Option<(f32, usize, usize)> {
+    if iw < tw || ih < th {
+        return None;
+    }
+    // Integral images of the values and their squares, for each window's mean and norm.
+    let stride = iw + 1;
+    let mut s1 = vec![0f64; stride * (ih + 1)];
+    let mut s2 = vec![0f64; stride * (ih + 1)];
+    for y in 0..ih {
+        let mut r1 = 0f64;
+        let mut r2 = 0f64;
+        for x in 0..iw {
+            let v = img[y * iw + x] as f64;
+            r1 += v;
+            r2 += v * v;
+            s1[(y + 1) * stride + x + 1] = s1[y * stride + x + 1] + r1;
+            s2[(y + 1) * stride + x + 1] = s2[y * stride + x + 1] + r2;
+        }
+    }
+    let n = (tw * th) as f64;
+    let mut best: Option<(f32, usize, usize)> = None;
+    for y in 0..=ih - th {
+        for x in 0..=iw - tw {
+            let a = y * stride + x;
+            let b = y * stride + x + tw;
+            let c = (y + th) * stride + x;
+            let d = (y + th) * stride + x + tw;
+            let sum = s1[d] - s1[b] - s1[c] + s1[a];
+            let sq = s2[d] - s2[b] - s2[c] + s2[a];
+            let var = sq - sum * sum / n;
+            if var <= 1e-6 {
+                continue;
+            }
+            // The template has zero mean, so the window's mean drops out of the dot product.
+            let mut dot = 0f32;
+            for ty in 0..th {
+                let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
+                let trow = &t[ty * tw..(ty + 1) * tw];
+                dot += row.iter().zip(trow).map(|(p, q)| p * q).sum::<f32>();
+            }
+            let c = (dot as f64 / var.sqrt()) as f32;
+            if best.is_none_or(|(bc, _, _)| c > bc) {
+                best = Some((c, x, y));
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textured frame with a distinctive patch at (px, py).
+    fn scene(w: usize, h: usize, px: f32, py: f32, size: f32, gain: f32) -> Gray {
+        let mut data = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                // Low-contrast background texture.
+                let bg = 0.3 + 0.05 * ((x as f32 * 0.37).sin() * (y as f32 * 0.23).cos());
+                let u = (x as f32 - px) / size;
+                let v = (y as f32 - py) / size;
+                let obj = if (0.0..1.0).contains(&u) && (0.0..0.7).contains(&v) {
+                    // A panel with a window and a dark screen.
+                    if (0.6..0.9).contains(&u) && (0.1..0.3).contains(&v) {
+                        0.05
+                    } else if (0.1..0.5).contains(&u) && (0.1..0.5).contains(&v) {
+                        0.5 + 0.3 * ((u * 20.0).sin())
+                    } else {
+                        0.8
+                    }
+                } else {
+                    bg
+                };
+                data[y * w + x] = obj * gain;
+            }
+        }
+        Gray {
+            width: w as u32,
+            height: h as u32,
+            data,
+        }
+    }
+
+    #[test]
+    fn follows_a_moving_growing_target_through_exposure_changes() {
+        let mut t = NccTracker::new(NccConfig::default());
+        let f0 = scene(320, 240, 60.0, 80.0, 60.0, 1.0);
+        t.init(&f0, Rect::new(60.0, 80.0, 60.0, 42.0));
+        let (mut px, mut py, mut size) = (60.0f32, 80.0f32, 60.0f32);
+        for i in 0..30 {
+            px += 3.0;
+            py += 1.0;
+            size *= 1.02;
+            let gain = if i % 7 == 3 { 0.7 } else { 1.0 };
+            let tr = t.update(&scene(320, 240, px, py, size, gain));
+            let truth = Rect::new(px, py, size, size * 0.7);
+            assert!(
+                tr.rect.iou(&truth) > 0.6,
+                "frame {i}: {:?} vs {truth:?}",
+                tr.rect
+            );
+            assert_eq!(tr.state, TrackState::Tracking, "frame {i}");
+        }
+    }
+
+    #[test]
+    fn says_lost_when_the_target_leaves_and_finds_it_again() {
+        let mut t = NccTracker::new(NccConfig::default());
+        t.init(
+            &scene(320, 240, 100.0, 80.0, 60.0, 1.0),
+            Rect::new(100.0, 80.0, 60.0, 42.0),
+        );
+        // The target is gone: a frame with the background only.
+        let empty = scene(320, 240, 1000.0, 1000.0, 60.0, 1.0);
+        let mut states = Vec::new();
+        for _ in 0..3 {
+            states.push(t.update(&empty).state);
+        }
+        assert_eq!(states.last(), Some(&TrackState::Lost), "{states:?}");
+        assert!(t.redetect(&empty).is_none(), "nothing to find");
+        // It comes back elsewhere, a little bigger.
+        let back = scene(320, 240, 220.0, 150.0, 70.0, 0.9);
+        let found = t.redetect(&back).expect("found again");
+        assert!(
+            found.rect.iou(&Rect::new(220.0, 150.0, 70.0, 49.0)) > 0.5,
+            "{found:?}"
+        );
+        assert_eq!(t.state(), TrackState::Tracking);
+    }
+}
