@@ -218,20 +218,41 @@ impl Tracker for NccTracker {
         }
         let fw = frame.width as f32;
         let fh = frame.height as f32;
-        let mut best: Option<(f32, Rect)> = None;
-        // Box widths from a tenth of the frame to nearly all of it, in steps of 1.25.
-        let mut bw = (fw * 0.06).max(self.tw as f32);
+        // Coarse pass: the first template shrunk to a quarter of its size, over the whole
+        // frame, box widths from 6 % of the frame to nearly all of it in steps of 1.25.
+        let coarse = NccTracker {
+            tw: (self.tw / 3).max(6),
+            th: (self.th / 3).max(6),
+            ..self.clone()
+        };
+        let first = {
+            let mut t = shrink(&self.first, self.tw, self.th, coarse.tw, coarse.th);
+            normalise(&mut t);
+            t
+        };
+        let mut candidates: Vec<(f32, Rect)> = Vec::new();
+        let mut bw = fw * 0.06;
         while bw <= fw * 0.95 && bw / self.aspect <= fh * 0.98 {
             let bh = bw / self.aspect;
             let region = Rect::new(bw / 2.0, bh / 2.0, fw - bw, fh - bh);
-            for t in [&self.first, &self.current] {
-                if let Some((c, b)) = self.search(frame, t, region, bw)
+            if let Some(c) = coarse.search(frame, &first, region, bw) {
+                candidates.push(c);
+            }
+            bw *= 1.25;
+        }
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // Fine pass around the three best, with the full template, at three scales.
+        let mut best: Option<(f32, Rect)> = None;
+        for (_, r) in candidates.into_iter().take(3) {
+            let (cx, cy) = r.centre();
+            let region = Rect::new(cx - r.w * 0.15, cy - r.h * 0.15, r.w * 0.3, r.h * 0.3);
+            for k in [1.0 / 1.12, 1.0, 1.12] {
+                if let Some((c, b)) = self.search(frame, &self.first, region, r.w * k)
                     && best.is_none_or(|(bc, _)| c > bc)
                 {
                     best = Some((c, b));
                 }
             }
-            bw *= 1.25;
         }
         let (c, b) = best?;
         if c < self.cfg.redetect_threshold {
@@ -249,6 +270,16 @@ impl Tracker for NccTracker {
     fn state(&self) -> TrackState {
         self.state
     }
+}
+
+/// A `w × h` patch resampled to `nw × nh` (area average).
+fn shrink(t: &[f32], w: usize, h: usize, nw: usize, nh: usize) -> Vec<f32> {
+    let g = Gray {
+        width: w as u32,
+        height: h as u32,
+        data: t.to_vec(),
+    };
+    g.resample(Rect::new(0.0, 0.0, w as f32, h as f32), nw, nh)
 }
 
 /// Zero mean, unit norm (all zeros for a flat patch).

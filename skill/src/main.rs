@@ -1,14 +1,20 @@
 //! tend: the machine-tending skill.
 
+mod annotate;
 mod arm;
+mod config;
+mod dry_run;
 mod fusion;
 mod fusion_tradeoff;
 mod hub;
+mod pipeline;
 mod read_hmi;
+mod setup;
 mod sim_dobot;
 mod sim_record;
 mod source;
 mod synth;
+mod track;
 mod vocab;
 
 use anyhow::Result;
@@ -118,6 +124,13 @@ enum SimCommand {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Runs the whole pipeline over a recording: state timeline, events, annotated video.
+    DryRun(dry_run::Args),
+    /// Takes the machine and HMI templates from a frame and writes the cell config.
+    Setup(setup::Args),
+    /// Tracks one target through a recording: one `x,y,w,h,score` line per frame (0,0,0,0,0
+    /// while it is lost), FPS on stderr.
+    Track(track::Args),
     /// Reads every frame of a recording (image folder, MJPEG AVI, or any video ffmpeg reads) and
     /// says what it holds: a check before a dry run.
     Frames {
@@ -270,6 +283,9 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Track(args) => track::run(args),
+        Command::DryRun(args) => dry_run::run(args),
+        Command::Setup(args) => setup::run(args),
         Command::Frames { path, fps, json } => {
             if !source::probe(&path, fps, json)? {
                 std::process::exit(1);

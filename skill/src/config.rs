@@ -1,0 +1,353 @@
+//! The cell config: one TOML file, written by `tend setup`, validated on load with every error
+//! reported at once.
+//!
+//! ```toml
+//! [cell]
+//! name = "cell-3"                 # names the cell in the service, MQTT topics, MTConnect
+//!
+//! [source]                        # one of path, url
+//! path = "recording.avi"          # an image folder or a video file (relative to this file)
+//! # url = "rtsp://10.0.0.7/stream" (anything ffmpeg reads), "http://cam/snapshot.jpg" (HTTP
+//! # snapshots, polled), "http://cam/video.mjpg" (HTTP MJPEG), "v4l2:///dev/video0"
+//! # fps = 10                      # image folders and HTTP snapshots
+//!
+//! [templates]                     # written by tend setup (relative to this file)
+//! machine = "machine.png"
+//! hmi = "hmi.png"
+//!
+//! [reader]
+//! controller = "auto"             # or fanuc, haas, siemens, heidenhain, mazak, linuxcnc
+//! min_hmi_width = 120             # screens narrower than this (pixels) are not read
+//! min_sharpness = 0.002           # crops blurrier than this are not read
+//! max_tcp_speed = 80.0            # mm/s; frames taken while the arm moves faster are not read
+//!
+//! [fusion]                        # see BENCHMARKS.md for the trade-off
+//! window = 10
+//!
+//! [vocabulary]                    # your own words, added to the controller's
+//! ```
+//!
+//! The `[dobot]` table is the Dobot sink's (robot-adapters); `[serve]`, `[shdr]`, `[mqtt]` and
+//! `[[webhook]]` configure the service and the other sinks.
+
+use crate::fusion::FusionConfig;
+use anyhow::{Result, anyhow};
+use robot_adapters::DobotConfig;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Where frames come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SourceConfig {
+    /// An image folder or a video file.
+    Path(PathBuf),
+    /// A live camera or stream URL.
+    Url(String),
+}
+
+/// `[source]` as written.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSource {
+    path: Option<PathBuf>,
+    url: Option<String>,
+    fps: Option<f64>,
+}
+
+/// `[cell]`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCell {
+    name: String,
+}
+
+/// `[templates]`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTemplates {
+    machine: PathBuf,
+    hmi: PathBuf,
+}
+
+/// How and when the screen is read.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReaderConfig {
+    /// Controller vocabulary (auto: the best fit among the bundled ones).
+    pub controller: String,
+    /// Screens narrower than this many frame pixels are not read.
+    pub min_hmi_width: f32,
+    /// Crops whose sharpness (variance of the Laplacian of the gray crop, 0..1 values) is below
+    /// this are not read.
+    pub min_sharpness: f32,
+    /// Frames taken while the arm's TCP moves faster than this (mm/s, from the Dobot feedback)
+    /// are not read.
+    pub max_tcp_speed: f64,
+    /// Recognition threads (0: one per core, at most 4).
+    pub threads: usize,
+}
+
+impl Default for ReaderConfig {
+    fn default() -> Self {
+        ReaderConfig {
+            controller: "auto".into(),
+            min_hmi_width: 120.0,
+            min_sharpness: 0.0015,
+            max_tcp_speed: 80.0,
+            threads: 0,
+        }
+    }
+}
+
+/// A loaded, checked cell config.
+#[derive(Clone, Debug)]
+pub struct CellConfig {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// The cell's name.
+    pub name: String,
+    /// Where frames come from (paths resolved against the file's folder).
+    pub source: Option<SourceConfig>,
+    /// Frame rate of image folders and HTTP snapshots.
+    pub fps: Option<f64>,
+    /// The machine template image.
+    pub machine_template: PathBuf,
+    /// The HMI template image.
+    pub hmi_template: PathBuf,
+    /// Reading.
+    pub reader: ReaderConfig,
+    /// Fusion.
+    pub fusion: FusionConfig,
+    /// The Dobot sink, when configured.
+    pub dobot: Option<DobotConfig>,
+    /// The whole file, for the tables other modules read (`[vocabulary]`, `[serve]`, sinks).
+    pub table: toml::Table,
+}
+
+const KNOWN: &[&str] = &[
+    "cell",
+    "source",
+    "templates",
+    "reader",
+    "fusion",
+    "vocabulary",
+    "dobot",
+    "serve",
+    "shdr",
+    "mqtt",
+    "webhook",
+];
+
+fn section<T: serde::de::DeserializeOwned>(
+    table: &toml::Table,
+    key: &str,
+    errors: &mut Vec<String>,
+) -> Option<T> {
+    let v = table.get(key)?;
+    match T::deserialize(v.clone()) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            errors.push(format!("[{key}]: {}", e.message()));
+            None
+        }
+    }
+}
+
+impl CellConfig {
+    /// Reads and checks `file`; the error lists every problem, each with its fix.
+    pub fn load(file: &Path) -> Result<CellConfig> {
+        let text = std::fs::read_to_string(file).map_err(|e| {
+            anyhow!(
+                "{}: cannot read the cell config ({e}); write one with `tend setup`",
+                file.display()
+            )
+        })?;
+        Self::parse(&text, file)
+    }
+
+    /// Checks the text of a config that lives at `file` (paths are relative to its folder).
+    pub fn parse(text: &str, file: &Path) -> Result<CellConfig> {
+        let name = file.display().to_string();
+        let table: toml::Table = toml::from_str(text)
+            .map_err(|e| anyhow!("{name}: not valid TOML: {}", e.to_string().trim()))?;
+        let dir = file.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let mut errors = Vec::new();
+        for k in table.keys() {
+            if !KNOWN.contains(&k.as_str()) {
+                errors.push(format!(
+                    "unknown table [{k}]: the tables are {}",
+                    KNOWN.join(", ")
+                ));
+            }
+        }
+        let cell: Option<RawCell> = section(&table, "cell", &mut errors);
+        if !table.contains_key("cell") {
+            errors.push("[cell] is missing: add [cell] with name = \"...\"".into());
+        }
+        let cell_name = cell.map(|c| c.name).unwrap_or_default();
+        if table.contains_key("cell")
+            && (cell_name.is_empty()
+                || !cell_name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'))
+        {
+            errors.push(format!(
+                "[cell] name = {cell_name:?}: use letters, digits, - and _ (it names MQTT topics and the MTConnect device)"
+            ));
+        }
+        let mut source = None;
+        let mut fps = None;
+        if let Some(s) = section::<RawSource>(&table, "source", &mut errors) {
+            match (s.path, s.url) {
+                (Some(p), None) => source = Some(SourceConfig::Path(dir.join(p))),
+                (None, Some(u)) => source = Some(SourceConfig::Url(u)),
+                (Some(_), Some(_)) => {
+                    errors.push("[source]: give path or url, not both".into());
+                }
+                (None, None) => errors.push(
+                    "[source]: give path = \"video.mp4\" (or a folder) or url = \"rtsp://...\""
+                        .into(),
+                ),
+            }
+            if let Some(f) = s.fps {
+                if !(f > 0.0 && f <= 240.0) {
+                    errors.push(format!("[source] fps = {f}: use 0 < fps <= 240"));
+                }
+                fps = Some(f);
+            }
+        }
+        let templates: Option<RawTemplates> = section(&table, "templates", &mut errors);
+        if !table.contains_key("templates") {
+            errors.push(
+                "[templates] is missing: run `tend setup` to take the machine and HMI templates"
+                    .into(),
+            );
+        }
+        let (machine_template, hmi_template) = match templates {
+            Some(t) => (dir.join(t.machine), dir.join(t.hmi)),
+            None => (PathBuf::new(), PathBuf::new()),
+        };
+        for (what, p) in [("machine", &machine_template), ("hmi", &hmi_template)] {
+            if !p.as_os_str().is_empty() && !p.is_file() {
+                errors.push(format!(
+                    "[templates] {what}: {} does not exist; run `tend setup` again",
+                    p.display()
+                ));
+            }
+        }
+        let reader: ReaderConfig = section(&table, "reader", &mut errors).unwrap_or_default();
+        if !(reader.min_hmi_width >= 8.0) {
+            errors.push(format!(
+                "[reader] min_hmi_width = {}: use at least 8 pixels",
+                reader.min_hmi_width
+            ));
+        }
+        if !(reader.min_sharpness >= 0.0) {
+            errors.push(format!(
+                "[reader] min_sharpness = {}: use 0 (read every crop) or more",
+                reader.min_sharpness
+            ));
+        }
+        if !(reader.max_tcp_speed > 0.0) {
+            errors.push(format!(
+                "[reader] max_tcp_speed = {}: use a speed in mm/s above 0",
+                reader.max_tcp_speed
+            ));
+        }
+        if let Err(e) = crate::vocab::load(&reader.controller, None) {
+            errors.push(format!("[reader] controller: {e:#}"));
+        }
+        let fusion: FusionConfig = section(&table, "fusion", &mut errors).unwrap_or_default();
+        for p in fusion.problems() {
+            errors.push(format!("[fusion] {p}"));
+        }
+        let dobot = if table.contains_key("dobot") {
+            match DobotConfig::from_toml(text, &name) {
+                Ok(d) => Some(d),
+                Err(e) => {
+                    errors.push(e.to_string());
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        if !errors.is_empty() {
+            return Err(anyhow!(
+                "{name}: {} problem{}:\n  - {}",
+                errors.len(),
+                if errors.len() == 1 { "" } else { "s" },
+                errors.join("\n  - ")
+            ));
+        }
+        Ok(CellConfig {
+            file: file.to_path_buf(),
+            name: cell_name,
+            source,
+            fps,
+            machine_template,
+            hmi_template,
+            reader,
+            fusion,
+            dobot,
+            table,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_problem_is_reported_at_once() {
+        let text = r#"
+[cell]
+name = "cell 3"
+[source]
+path = "a.mp4"
+url = "rtsp://x"
+[templates]
+machine = "nope.png"
+hmi = "nope2.png"
+[reader]
+min_hmi_width = 2
+colour = "red"
+[fusion]
+window = 0
+[extra]
+"#;
+        let e = CellConfig::parse(text, Path::new("/tmp/tend-no-such-dir/cell.toml"))
+            .unwrap_err()
+            .to_string();
+        for needle in [
+            "unknown table [extra]",
+            "name = \"cell 3\"",
+            "path or url, not both",
+            "nope.png does not exist",
+            "nope2.png does not exist",
+            "unknown field `colour`",
+            "fusion.window = 0",
+        ] {
+            assert!(e.contains(needle), "{needle:?} missing from:\n{e}");
+        }
+        assert!(e.contains("7 problems"), "{e}");
+    }
+
+    #[test]
+    fn a_good_config_resolves_paths_against_its_folder() {
+        let dir = std::env::temp_dir().join(format!("tend-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["m.png", "h.png"] {
+            std::fs::write(dir.join(f), b"x").unwrap();
+        }
+        let text = "[cell]\nname = \"c1\"\n[source]\npath = \"v.avi\"\n[templates]\nmachine = \"m.png\"\nhmi = \"h.png\"\n[fusion]\nwindow = 12\n";
+        let c = CellConfig::parse(text, &dir.join("cell.toml")).unwrap();
+        assert_eq!(c.name, "c1");
+        assert_eq!(c.source, Some(SourceConfig::Path(dir.join("v.avi"))));
+        assert_eq!(c.hmi_template, dir.join("h.png"));
+        assert_eq!(c.fusion.window, 12);
+        assert_eq!(c.reader, ReaderConfig::default());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

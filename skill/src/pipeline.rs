@@ -1,0 +1,584 @@
+//! The per-frame pipeline: SEARCH (global re-detection of the machine and its HMI from their
+//! templates) → TRACK both → READ the HMI when it is big, sharp and still enough → FUSE → REPORT
+//! through the hub; back to SEARCH when both are lost.
+//!
+//! Tracking runs on the caller's thread, reading and fusion on a thread of their own, so the
+//! camera never waits for OCR: the queue between them holds at most one frame to read (a newer
+//! one replaces it, counted as dropped) plus markers for frames that could not be read, which
+//! are tiny and kept in order. `read_all` makes the queue block instead, for reproducible dry
+//! runs that read every readable frame.
+
+use crate::fusion::{Fuser, FusionConfig, Observation};
+use crate::hub::{FrameView, Hub, LineSeen, Phase, TrackBox};
+use crate::source::{Frame, FrameSource};
+use anyhow::{Context, Result, anyhow};
+use hmi_reader::vocab::Vocabulary;
+use hmi_reader::{ReadOptions, Reader, Rectify};
+use image::RgbImage;
+use machine_state::StatusEvent;
+use siamese_tracker::{Gray, NccConfig, NccTracker, Rect, TrackState, Tracker};
+use std::collections::VecDeque;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Instant;
+
+/// What the pipeline needs to know about the cell.
+pub struct CellSetup {
+    /// The machine's template (a crop of a setup frame).
+    pub machine_template: RgbImage,
+    /// The HMI's template.
+    pub hmi_template: RgbImage,
+    /// Controller vocabularies.
+    pub vocabularies: Vec<Vocabulary>,
+    /// Reading thresholds.
+    pub reader: crate::config::ReaderConfig,
+    /// Fusion.
+    pub fusion: FusionConfig,
+}
+
+/// How to run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// Read every readable frame (the tracker waits for the reader) instead of the newest.
+    pub read_all: bool,
+    /// Encode the annotated frame for the hub (the status page) at most this often, seconds of
+    /// source time (0: never).
+    pub hub_frame_every: f64,
+}
+
+/// What happened to one frame, for annotation and progress.
+pub struct FrameResult {
+    /// The phase after the frame.
+    pub phase: Phase,
+    /// The machine's box when tracked.
+    pub machine: Option<TrackBox>,
+    /// The HMI's box when tracked.
+    pub hmi: Option<TrackBox>,
+    /// Why the frame was not sent to the reader, if it was not.
+    pub not_read: Option<&'static str>,
+}
+
+/// Something that wants to know about each frame (the annotated video, a progress bar).
+pub trait FrameObserver {
+    /// Called after tracking each frame, with the state as fused so far.
+    fn frame(&mut self, frame: &Frame, result: &FrameResult, hub: &Hub) -> Result<()>;
+}
+
+/// A source of the arm's TCP speed (the Dobot feedback), mm/s.
+pub trait ArmSpeed: Send {
+    /// The newest speed, if known.
+    fn tcp_speed(&self) -> Option<f64>;
+}
+
+/// A frame's job for the reader thread.
+enum Job {
+    Read {
+        frame: u64,
+        timestamp: f64,
+        crop: RgbImage,
+        offset: (f32, f32),
+    },
+    Unreadable {
+        frame: u64,
+        timestamp: f64,
+    },
+}
+
+struct Queue {
+    jobs: Mutex<(VecDeque<Job>, bool)>,
+    cv: Condvar,
+}
+
+impl Queue {
+    /// Adds a job; a read job replaces a read job still waiting (latest frame wins) unless
+    /// `block`, where it waits for the reader instead. Returns how many jobs were dropped.
+    fn push(&self, job: Job, block: bool) -> u64 {
+        let mut g = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+        let mut dropped = 0;
+        if matches!(job, Job::Read { .. }) {
+            if block {
+                while g.0.iter().any(|j| matches!(j, Job::Read { .. })) {
+                    g = self.cv.wait(g).unwrap_or_else(|p| p.into_inner());
+                }
+            } else {
+                let before = g.0.len();
+                g.0.retain(|j| !matches!(j, Job::Read { .. }));
+                dropped = (before - g.0.len()) as u64;
+            }
+        }
+        g.0.push_back(job);
+        self.cv.notify_all();
+        dropped
+    }
+
+    fn pop(&self) -> Option<Job> {
+        let mut g = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+        loop {
+            if let Some(j) = g.0.pop_front() {
+                self.cv.notify_all();
+                return Some(j);
+            }
+            if g.1 {
+                return None;
+            }
+            g = self.cv.wait(g).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+
+    fn close(&self) {
+        let mut g = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+        g.1 = true;
+        self.cv.notify_all();
+    }
+}
+
+/// Totals of a run.
+#[derive(Clone, Debug, Default)]
+pub struct Summary {
+    /// Frames taken from the source.
+    pub frames: u64,
+    /// Seconds of source time covered.
+    pub source_seconds: f64,
+    /// Wall-clock seconds the run took.
+    pub wall_seconds: f64,
+    /// Events emitted.
+    pub events: Vec<StatusEvent>,
+}
+
+/// Sharpness of a gray crop: variance of its 4-neighbour Laplacian (values 0..1).
+pub fn sharpness(g: &Gray) -> f32 {
+    let w = g.width as usize;
+    let h = g.height as usize;
+    if w < 3 || h < 3 {
+        return 0.0;
+    }
+    let mut sum = 0f64;
+    let mut sq = 0f64;
+    let mut n = 0f64;
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let c = g.data[y * w + x];
+            let l = g.data[y * w + x - 1]
+                + g.data[y * w + x + 1]
+                + g.data[(y - 1) * w + x]
+                + g.data[(y + 1) * w + x]
+                - 4.0 * c;
+            sum += l as f64;
+            sq += (l * l) as f64;
+            n += 1.0;
+        }
+    }
+    let mean = sum / n;
+    (sq / n - mean * mean) as f32
+}
+
+fn gray_of(img: &RgbImage) -> Gray {
+    Gray::from_rgb8(img.width(), img.height(), img.as_raw())
+}
+
+fn to_box(t: &siamese_tracker::Track) -> TrackBox {
+    TrackBox {
+        rect: [t.rect.x, t.rect.y, t.rect.w, t.rect.h],
+        score: t.score,
+    }
+}
+
+/// The two trackers and the search/track state machine.
+pub struct Trackers {
+    machine: NccTracker,
+    hmi: NccTracker,
+    phase: Phase,
+    since_search: u32,
+}
+
+impl Trackers {
+    /// Trackers that know the templates; they start in SEARCH.
+    pub fn new(machine_template: &RgbImage, hmi_template: &RgbImage) -> Self {
+        let mut machine = NccTracker::new(NccConfig::default());
+        let mut hmi = NccTracker::new(NccConfig {
+            // The screen's content changes with the state; its frame and layout do not.
+            update_rate: 0.04,
+            ..NccConfig::default()
+        });
+        for (t, img) in [(&mut machine, machine_template), (&mut hmi, hmi_template)] {
+            let g = gray_of(img);
+            t.init(&g, Rect::new(0.0, 0.0, g.width as f32, g.height as f32));
+        }
+        // Nothing is tracked until the first search finds it.
+        Trackers {
+            machine,
+            hmi,
+            phase: Phase::Search,
+            since_search: u32::MAX,
+        }
+    }
+
+    /// One frame: (machine, hmi) when tracked.
+    pub fn step(
+        &mut self,
+        g: &Gray,
+    ) -> (
+        Option<siamese_tracker::Track>,
+        Option<siamese_tracker::Track>,
+    ) {
+        let ok = |t: siamese_tracker::Track| (t.state != TrackState::Lost).then_some(t);
+        match self.phase {
+            Phase::Search => {
+                // A global search costs ~10 tracking steps: every third frame while nothing
+                // is found.
+                self.since_search = self.since_search.saturating_add(1);
+                if self.since_search < 3 {
+                    return (None, None);
+                }
+                self.since_search = 0;
+                let hmi = self.hmi.redetect(g);
+                let machine = self.machine.redetect(g);
+                if hmi.is_some() || machine.is_some() {
+                    self.phase = Phase::Track;
+                }
+                (machine, hmi)
+            }
+            Phase::Track => {
+                let m = (self.machine.state() != TrackState::Lost)
+                    .then(|| self.machine.update(g))
+                    .and_then(ok);
+                let mut h = (self.hmi.state() != TrackState::Lost)
+                    .then(|| self.hmi.update(g))
+                    .and_then(ok);
+                self.since_search = self.since_search.saturating_add(1);
+                // The machine is in view but its screen is lost: look for the screen now and
+                // then (the arm may be turning towards it).
+                if h.is_none() && m.is_some() && self.since_search >= 4 {
+                    self.since_search = 0;
+                    h = self.hmi.redetect(g);
+                }
+                if m.is_none() && h.is_some() && self.since_search >= 8 {
+                    self.since_search = 0;
+                    let _ = self.machine.redetect(g);
+                }
+                if m.is_none() && h.is_none() {
+                    self.phase = Phase::Search;
+                    self.since_search = u32::MAX;
+                }
+                (m, h)
+            }
+        }
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+}
+
+/// Runs the pipeline over `source` until it ends; events go to the hub (and its sinks).
+pub fn run(
+    source: &mut dyn FrameSource,
+    cell: &CellSetup,
+    reader: Reader,
+    hub: Arc<Hub>,
+    opts: Options,
+    arm: Option<&dyn ArmSpeed>,
+    observer: &mut dyn FrameObserver,
+) -> Result<Summary> {
+    let started = Instant::now();
+    let queue = Arc::new(Queue {
+        jobs: Mutex::new((VecDeque::new(), false)),
+        cv: Condvar::new(),
+    });
+    let read_opts = ReadOptions {
+        rectify: Rectify::On,
+        threads: cell.reader.threads,
+        vocabularies: cell.vocabularies.clone(),
+        ..ReadOptions::default()
+    };
+    let fusion = cell.fusion;
+    let reader_thread = {
+        let queue = queue.clone();
+        let hub = hub.clone();
+        std::thread::Builder::new()
+            .name("tend-reader".into())
+            .spawn(move || read_loop(&queue, &reader, &read_opts, fusion, &hub))
+            .context("starting the reader thread")?
+    };
+    let mut trackers = Trackers::new(&cell.machine_template, &cell.hmi_template);
+    let mut frames = 0u64;
+    let mut last_ts = 0.0;
+    let mut last_hub_frame = f64::NEG_INFINITY;
+    let mut failure = None;
+    while let Some(frame) = source.next_frame() {
+        let frame = match frame {
+            Ok(f) => f,
+            Err(e) => {
+                hub.count(|c| c.source_errors += 1);
+                failure = Some(e.context(format!("reading {}", source.describe())));
+                break;
+            }
+        };
+        frames += 1;
+        last_ts = frame.timestamp;
+        let g = gray_of(&frame.image);
+        let t0 = Instant::now();
+        let was = trackers.phase();
+        let (m, h) = trackers.step(&g);
+        let track_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let phase = trackers.phase();
+        hub.count(|c| {
+            c.frames += 1;
+            c.tracked += 1;
+            c.track_ms = track_ms;
+            if was == Phase::Track && phase == Phase::Search {
+                c.lost += 1;
+            }
+            if was == Phase::Search && phase == Phase::Track {
+                c.found += 1;
+            }
+        });
+        if was != phase {
+            hub.set_phase(phase);
+        }
+        let not_read = match &h {
+            None => Some("screen not tracked"),
+            Some(t) if t.state != TrackState::Tracking => Some("screen match uncertain"),
+            Some(t) if t.rect.w < cell.reader.min_hmi_width => Some("screen too small"),
+            Some(_)
+                if arm
+                    .and_then(|a| a.tcp_speed())
+                    .is_some_and(|v| v > cell.reader.max_tcp_speed) =>
+            {
+                hub.count(|c| c.skipped_motion += 1);
+                Some("arm moving fast")
+            }
+            Some(t) => {
+                let (crop, offset) = crop(&frame.image, t.rect, 0.08);
+                if cell.reader.min_sharpness > 0.0
+                    && sharpness(&gray_of(&crop)) < cell.reader.min_sharpness
+                {
+                    hub.count(|c| c.skipped_blur += 1);
+                    Some("screen blurred")
+                } else {
+                    let dropped = queue.push(
+                        Job::Read {
+                            frame: frame.index,
+                            timestamp: frame.timestamp,
+                            crop,
+                            offset,
+                        },
+                        opts.read_all,
+                    );
+                    if dropped > 0 {
+                        hub.count(|c| c.dropped += dropped);
+                    }
+                    None
+                }
+            }
+        };
+        if not_read.is_some() {
+            queue.push(
+                Job::Unreadable {
+                    frame: frame.index,
+                    timestamp: frame.timestamp,
+                },
+                opts.read_all,
+            );
+        }
+        let result = FrameResult {
+            phase,
+            machine: m.as_ref().map(to_box),
+            hmi: h.as_ref().map(to_box),
+            not_read,
+        };
+        let jpeg = if opts.hub_frame_every > 0.0
+            && frame.timestamp - last_hub_frame >= opts.hub_frame_every
+        {
+            last_hub_frame = frame.timestamp;
+            let mut img = frame.image.clone();
+            crate::annotate::draw(&mut img, &result, &hub.snapshot());
+            crate::annotate::jpeg(&img).ok().map(Arc::new)
+        } else {
+            None
+        };
+        if jpeg.is_some() || opts.hub_frame_every <= 0.0 {
+            hub.set_frame(FrameView {
+                index: frame.index,
+                timestamp: frame.timestamp,
+                machine: result.machine,
+                hmi: result.hmi,
+                jpeg: jpeg.or_else(|| hub.frame_jpeg()),
+            });
+        }
+        if let Err(e) = observer.frame(&frame, &result, &hub) {
+            failure = Some(e);
+            break;
+        }
+    }
+    queue.close();
+    let events = reader_thread
+        .join()
+        .map_err(|_| anyhow!("the reader thread failed; this is a bug, please report it"))??;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok(Summary {
+        frames,
+        source_seconds: last_ts,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        events,
+    })
+}
+
+/// The box grown by `margin` of its size on each side, cut to the frame; the crop and its
+/// top-left corner in the frame.
+fn crop(img: &RgbImage, r: Rect, margin: f32) -> (RgbImage, (f32, f32)) {
+    let fw = img.width() as f32;
+    let fh = img.height() as f32;
+    let x0 = (r.x - r.w * margin).clamp(0.0, fw - 1.0).floor();
+    let y0 = (r.y - r.h * margin).clamp(0.0, fh - 1.0).floor();
+    let x1 = (r.x + r.w * (1.0 + margin)).clamp(x0 + 1.0, fw).ceil();
+    let y1 = (r.y + r.h * (1.0 + margin)).clamp(y0 + 1.0, fh).ceil();
+    let c = image::imageops::crop_imm(
+        img,
+        x0 as u32,
+        y0 as u32,
+        (x1 - x0) as u32,
+        (y1 - y0) as u32,
+    )
+    .to_image();
+    (c, (x0, y0))
+}
+
+fn read_loop(
+    queue: &Queue,
+    reader: &Reader,
+    opts: &ReadOptions,
+    fusion: FusionConfig,
+    hub: &Hub,
+) -> Result<Vec<StatusEvent>> {
+    let mut fuser = Fuser::new(fusion);
+    let mut events = Vec::new();
+    while let Some(job) = queue.pop() {
+        let obs = match job {
+            Job::Unreadable { frame, timestamp } => Observation::unreadable(frame, timestamp),
+            Job::Read {
+                frame,
+                timestamp,
+                crop,
+                offset,
+            } => {
+                let t0 = Instant::now();
+                match reader.read_screen(&crop, opts) {
+                    Ok(reading) => {
+                        let ms = t0.elapsed().as_secs_f64() * 1e3;
+                        hub.count(|c| {
+                            c.read += 1;
+                            c.read_ms = ms;
+                        });
+                        hub.set_lines(
+                            reading
+                                .lines
+                                .iter()
+                                .map(|l| LineSeen {
+                                    text: l.text.clone(),
+                                    confidence: l.confidence,
+                                    bbox: [
+                                        l.bbox.x + offset.0,
+                                        l.bbox.y + offset.1,
+                                        l.bbox.w,
+                                        l.bbox.h,
+                                    ],
+                                })
+                                .collect(),
+                        );
+                        Observation::from_fields(frame, timestamp, &reading.fields)
+                    }
+                    // A crop the reader cannot take (too small after rectification, say) is
+                    // an unreadable frame, not the end of the run.
+                    Err(e) => {
+                        tracing::debug!("frame {frame}: {e}");
+                        Observation::unreadable(frame, timestamp)
+                    }
+                }
+            }
+        };
+        match fuser.push(obs) {
+            Some(ev) => {
+                hub.publish(ev.clone());
+                events.push(ev);
+            }
+            None => hub.set_state(fuser.state().clone()),
+        }
+    }
+    Ok(events)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_newer_frame_replaces_a_waiting_one_but_markers_stay_in_order() {
+        let q = Queue {
+            jobs: Mutex::new((VecDeque::new(), false)),
+            cv: Condvar::new(),
+        };
+        let read = |frame| Job::Read {
+            frame,
+            timestamp: 0.0,
+            crop: RgbImage::new(1, 1),
+            offset: (0.0, 0.0),
+        };
+        assert_eq!(q.push(read(1), false), 0);
+        assert_eq!(
+            q.push(
+                Job::Unreadable {
+                    frame: 2,
+                    timestamp: 0.0
+                },
+                false
+            ),
+            0
+        );
+        assert_eq!(q.push(read(3), false), 1, "frame 1 was still waiting");
+        q.close();
+        let order: Vec<u64> = std::iter::from_fn(|| q.pop())
+            .map(|j| match j {
+                Job::Read { frame, .. } | Job::Unreadable { frame, .. } => frame,
+            })
+            .collect();
+        assert_eq!(order, vec![2, 3]);
+    }
+
+    #[test]
+    fn sharpness_separates_a_sharp_crop_from_a_blurred_one() {
+        let w = 64u32;
+        let sharp = Gray {
+            width: w,
+            height: w,
+            data: (0..w * w)
+                .map(|i| {
+                    if (i % w / 4 + i / w / 4) % 2 == 0 {
+                        0.9
+                    } else {
+                        0.1
+                    }
+                })
+                .collect(),
+        };
+        // The same pattern after two 3x3 box blurs.
+        let mut blurred = sharp.clone();
+        for _ in 0..2 {
+            let src = blurred.clone();
+            for y in 1..63usize {
+                for x in 1..63usize {
+                    let mut acc = 0.0;
+                    for dy in 0..3 {
+                        for dx in 0..3 {
+                            acc += src.data[(y + dy - 1) * 64 + x + dx - 1];
+                        }
+                    }
+                    blurred.data[y * 64 + x] = acc / 9.0;
+                }
+            }
+        }
+        assert!(sharpness(&sharp) > 10.0 * sharpness(&blurred).max(1e-6));
+    }
+}

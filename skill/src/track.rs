@@ -1,0 +1,106 @@
+//! `tend track` and `tend locate`: the tracker on its own, for checking a recording or a template.
+
+use crate::source;
+use anyhow::{Context, Result, bail};
+use siamese_tracker::{Gray, NccConfig, NccTracker, Rect, TrackState, Tracker};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options of `tend track`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A folder of images (sorted by name) or a video file.
+    #[arg(long)]
+    pub frames: PathBuf,
+    /// The target's box in the first frame: x,y,w,h (pixels, top-left origin).
+    #[arg(long)]
+    pub init: String,
+    /// Output file (default: standard output): one `x,y,w,h,score` line per frame.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Frame rate of an image folder.
+    #[arg(long)]
+    pub fps: Option<f64>,
+}
+
+/// Parses `x,y,w,h`; `what` names the option in errors.
+pub fn parse_box(s: &str, what: &str) -> Result<Rect> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what} {s:?}: give four numbers x,y,w,h"))?;
+    if v.len() != 4 {
+        bail!("{what} {s:?}: give four numbers x,y,w,h, not {}", v.len());
+    }
+    if !(v[2] >= 2.0 && v[3] >= 2.0) || v.iter().any(|x| !x.is_finite()) {
+        bail!("{what} {s:?}: the width and height must be at least 2 pixels");
+    }
+    Ok(Rect::new(v[0], v[1], v[2], v[3]))
+}
+
+/// The gray copy the tracker works on.
+pub fn gray(img: &image::RgbImage) -> Gray {
+    Gray::from_rgb8(img.width(), img.height(), img.as_raw())
+}
+
+/// Runs the tracker over a recording.
+pub fn run(a: Args) -> Result<()> {
+    let init = parse_box(&a.init, "--init")?;
+    let mut src = source::open(&a.frames, a.fps)?;
+    let mut out: Box<dyn Write> = match &a.out {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("cannot write {}", p.display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout())),
+    };
+    let mut tracker = NccTracker::new(NccConfig::default());
+    let mut n = 0usize;
+    let mut busy = 0f64;
+    while let Some(frame) = src.next_frame() {
+        let frame = frame?;
+        let g = gray(&frame.image);
+        let t0 = Instant::now();
+        let (r, score) = if n == 0 {
+            if init.visible_share(g.width as f32, g.height as f32) < 0.5 {
+                bail!(
+                    "--init {}: the box is mostly outside the {}x{} frame",
+                    a.init,
+                    g.width,
+                    g.height
+                );
+            }
+            tracker.init(&g, init);
+            (init, 1.0)
+        } else {
+            let mut t = tracker.update(&g);
+            if t.state == TrackState::Lost {
+                t = tracker.redetect(&g).unwrap_or(t);
+            }
+            if t.state == TrackState::Lost {
+                (Rect::new(0.0, 0.0, 0.0, 0.0), 0.0)
+            } else {
+                (t.rect, t.score)
+            }
+        };
+        if n > 0 {
+            busy += t0.elapsed().as_secs_f64();
+        }
+        writeln!(
+            out,
+            "{:.1},{:.1},{:.1},{:.1},{:.3}",
+            r.x, r.y, r.w, r.h, score
+        )?;
+        n += 1;
+    }
+    out.flush()?;
+    if n == 0 {
+        bail!("{}: no frames", a.frames.display());
+    }
+    eprintln!(
+        "{n} frames, {:.1} tracked frames/s",
+        (n - 1) as f64 / busy.max(1e-9)
+    );
+    Ok(())
+}
