@@ -69,9 +69,10 @@ pub fn draw(img: &mut RgbImage, r: &FrameResult, s: &Snapshot) {
         "{}  {:>3.0}%  {}",
         s.state.execution,
         s.state.confidence * 100.0,
-        match r.not_read {
-            Some(why) => why,
-            None => "reading",
+        match (r.phase, r.not_read) {
+            (crate::hub::Phase::Search, _) => "searching for the machine",
+            (_, Some(why)) => why,
+            (_, None) => "reading",
         }
     );
     if let Some(p) = &s.state.fields.program {

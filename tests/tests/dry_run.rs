@@ -1,0 +1,203 @@
+//! `tend dry-run` and `tend setup` as a user runs them: the bundled demo cell over the bundled
+//! recording, compared with the recording's ground truth; setup writing a config that loads;
+//! clear errors for bad configs.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tend() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tend"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tend-dryrun-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The truth's spans: (start, end, execution).
+fn spans() -> Vec<(f64, f64, String)> {
+    let t: Value = serde_json::from_slice(
+        &std::fs::read(root().join("examples/recordings/demo/truth.json")).unwrap(),
+    )
+    .unwrap();
+    t["spans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["start"].as_f64().unwrap(),
+                s["end"].as_f64().unwrap(),
+                s["execution"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+const UNSURE: [&str; 2] = ["UNKNOWN", "UNAVAILABLE"];
+
+#[test]
+fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
+    let dir = temp("demo");
+    let events = dir.join("events.jsonl");
+    let video = dir.join("annotated.mp4");
+    let run = tend()
+        .current_dir(root())
+        .args(["dry-run", "--read-all", "--json", "--events"])
+        .arg(&events)
+        .arg("--annotate")
+        .arg(&video)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let out: Value = serde_json::from_slice(run.stdout.trim_ascii()).unwrap();
+    assert_eq!(out["frames"], 320);
+    let timeline = out["timeline"].as_array().unwrap();
+    let spans = spans();
+    // None invented: every machine state reported was the truth at the event or during the
+    // second before it (the fusion's lag).
+    let mut found = Vec::new();
+    for e in timeline {
+        let state = e["execution"].as_str().unwrap();
+        let t = e["time"].as_f64().unwrap();
+        if UNSURE.contains(&state) {
+            continue;
+        }
+        let held = spans
+            .iter()
+            .position(|(s, end, x)| x == state && *s <= t && *end > t - 1.5)
+            .unwrap_or_else(|| panic!("{state} at {t:.2} s was never the truth then: {e}"));
+        found.push(held);
+    }
+    // Most changes of the reading phase (from 20 s, where the screen is in reading range) are
+    // found; BENCHMARKS.md has the latencies. Measured: 9 of 11.
+    found.dedup();
+    let changes = spans.iter().filter(|s| s.0 >= 20.0).count();
+    assert!(
+        found.len() >= 8,
+        "found {} of {changes} changes: {timeline:?}",
+        found.len()
+    );
+    // The JSONL file holds the same events, numbered without gaps.
+    let lines: Vec<Value> = std::fs::read_to_string(&events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), timeline.len());
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(l["seq"], i as u64 + 1);
+        assert_eq!(l["state"]["execution"], timeline[i]["execution"]);
+    }
+    // The annotated video has every frame.
+    let probe = tend()
+        .arg("frames")
+        .arg(&video)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(
+        probe.status.success(),
+        "{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    let p: Value = serde_json::from_slice(probe.stdout.trim_ascii()).unwrap();
+    assert_eq!(p["frames"], 320, "{p}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn setup_writes_templates_and_a_config_that_a_dry_run_loads() {
+    let dir = temp("setup");
+    let rec = root().join("examples/recordings/demo/recording.avi");
+    let run = tend()
+        .args(["setup", "--frame"])
+        .arg(&rec)
+        .args(["--machine", "473,174,138,146", "--hmi", "210,110,436,271"])
+        .args(["--hmi-at", "20", "--vocabulary", "haas", "--name", "cell-7"])
+        .arg("--source")
+        .arg(&rec)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let cfg = std::fs::read_to_string(dir.join("cell.toml")).unwrap();
+    assert!(cfg.contains("name = \"cell-7\""), "{cfg}");
+    let hmi = image_size(&dir.join("hmi.png"));
+    assert_eq!(hmi, (436, 271));
+    assert_eq!(image_size(&dir.join("machine.png")), (138, 146));
+    // A box outside the frame is refused with the frame's size.
+    let bad = tend()
+        .args(["setup", "--frame"])
+        .arg(&rec)
+        .args([
+            "--machine",
+            "800,400,200,200",
+            "--hmi",
+            "1,1,10,10",
+            "--out",
+        ])
+        .arg(dir.join("bad"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("--machine") && err.contains("864x486"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn image_size(p: &Path) -> (u32, u32) {
+    // PNG: width and height are the big-endian words at bytes 16..24.
+    let b = std::fs::read(p).unwrap();
+    (
+        u32::from_be_bytes(b[16..20].try_into().unwrap()),
+        u32::from_be_bytes(b[20..24].try_into().unwrap()),
+    )
+}
+
+#[test]
+fn a_wrong_config_lists_every_problem() {
+    let dir = temp("badcfg");
+    let cfg = dir.join("cell.toml");
+    std::fs::write(
+        &cfg,
+        "[cell]\nname = \"a b\"\n[templates]\nmachine = \"m.png\"\nhmi = \"h.png\"\n[fusion]\nmin_votes = 50\n[reader]\ncontroller = \"okuma\"\n",
+    )
+    .unwrap();
+    let run = tend()
+        .args(["dry-run", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    for needle in [
+        "name = \"a b\"",
+        "m.png does not exist",
+        "h.png does not exist",
+        "min_votes = 50",
+        "okuma",
+    ] {
+        assert!(err.contains(needle), "{needle:?} not in {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
