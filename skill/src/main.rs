@@ -7,6 +7,7 @@ mod dry_run;
 mod fusion;
 mod fusion_tradeoff;
 mod hub;
+mod live;
 mod pipeline;
 mod read_hmi;
 mod setup;

@@ -181,7 +181,7 @@ fn ffmpeg_available() -> bool {
 }
 
 /// Any video ffmpeg reads, decoded by the `ffmpeg` command into raw RGB through a pipe.
-struct Ffmpeg {
+pub(crate) struct Ffmpeg {
     path: PathBuf,
     child: Child,
     out: ChildStdout,
@@ -194,9 +194,17 @@ struct Ffmpeg {
 
 impl Ffmpeg {
     fn open(path: &Path) -> Result<Ffmpeg> {
+        Self::open_input(path, &[])
+    }
+
+    /// `input` is what ffmpeg opens (a file, a URL, a device); `before` are input options
+    /// (`-f v4l2`, `-rtsp_transport tcp`).
+    pub(crate) fn open_input(input: &Path, before: &[&str]) -> Result<Ffmpeg> {
+        let path = input;
         let probe = Command::new("ffprobe")
             .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
             .args(["stream=width,height,avg_frame_rate", "-of", "csv=p=0"])
+            .args(before)
             .arg(path)
             .output()
             .map_err(|e| {
@@ -227,7 +235,9 @@ impl Ffmpeg {
             );
         };
         let mut child = Command::new("ffmpeg")
-            .args(["-v", "error", "-i"])
+            .args(["-v", "error"])
+            .args(before)
+            .arg("-i")
             .arg(path)
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
             .stdin(Stdio::null())
