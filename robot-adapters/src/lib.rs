@@ -4,8 +4,9 @@
 //!   timeouts, reconnection with backoff, health — and the allow-list that keeps motion out.
 //! - [`feedback`]: the 1440-byte real-time packets of port 30004, V3 and V4 layouts, with
 //!   resynchronisation on the TestValue.
-//! - [`sink`]: the [`StatusSink`] trait and the Dobot sink, which writes tend's machine state where
-//!   the cell's robot program reads it.
+//! - [`sink`]: the [`StatusSink`] trait and its implementations: the Dobot sink, which writes
+//!   tend's machine state where the cell's robot program reads it, and the supervisor's sinks — an
+//!   MTConnect SHDR adapter ([`ShdrSink`]), MQTT ([`MqttSink`]) and HTTP webhooks ([`WebhookSink`]).
 //! - [`sim`]: a controller simulator for tests, benches and dry runs, with fault injection.
 //!
 //! tend reports state; it never sends arm motion.
@@ -26,6 +27,9 @@ pub use dashboard::robot_mode::RobotMode;
 pub use feedback::packet::FeedbackPacket;
 pub use feedback::reader::{FeedbackConfig, FeedbackReader};
 pub use firmware::{Firmware, ParseFirmwareError};
-pub use sink::config::{DobotConfig, Mapping};
+pub use sink::config::{ConfigErrors, DobotConfig, Mapping, MqttConfig, ShdrConfig, WebhookConfig};
 pub use sink::dobot::DobotSink;
-pub use sink::{SinkStatus, StatusSink};
+pub use sink::mqtt::MqttSink;
+pub use sink::shdr::ShdrSink;
+pub use sink::webhook::WebhookSink;
+pub use sink::{SinkError, SinkStartError, SinkStatus, StatusSink};

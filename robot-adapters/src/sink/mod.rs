@@ -1,15 +1,21 @@
-//! Where tend's machine state goes: the [`StatusSink`] trait, and the Dobot sink that writes the
-//! state where the cell's robot program reads it.
+//! Where tend's machine state goes: the [`StatusSink`] trait; the Dobot sink that writes the
+//! state where the cell's robot program reads it; and the supervisor's sinks: an MTConnect SHDR
+//! adapter ([`shdr`]), MQTT ([`mqtt`]) and HTTP webhooks ([`webhook`]).
 
 pub mod codes;
 pub mod config;
 pub mod dobot;
 pub mod line;
+pub mod mqtt;
+pub mod shdr;
+mod timestamp;
+pub mod webhook;
 mod writers;
 
 use machine_state::{Execution, StatusEvent};
 
-/// A sink for tend's state changes (the Dobot controller here; MTConnect, MQTT and webhooks later).
+/// A sink for tend's state changes (the Dobot controller, an MTConnect agent, an MQTT broker,
+/// webhook receivers).
 ///
 /// `report` never blocks and never queues: a sink keeps only the newest state and writes it as
 /// fast as its peer allows, so a slow peer sees the latest state, not a backlog. What the peer
@@ -63,4 +69,35 @@ pub enum SinkError {
     /// Its writer task ended (the runtime shut down).
     #[error("the {0} sink has stopped; restart tend")]
     Stopped(String),
+}
+
+/// A sink that could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkStartError {
+    /// The configuration has problems (each names the key and the fix).
+    #[error(transparent)]
+    Config(#[from] config::ConfigErrors),
+    /// The listening address could not be bound.
+    #[error("cannot listen on {addr}: {source}; pick a free port or another address")]
+    Bind {
+        /// The address asked for.
+        addr: String,
+        /// Why binding failed.
+        source: std::io::Error,
+    },
+    /// The HTTP client could not be built.
+    #[error("cannot build the HTTP client: {0}")]
+    Http(String),
+}
+
+/// Turns the problems of a config into the error `start` returns.
+pub(crate) fn check_config(section: &str, problems: Vec<String>) -> Result<(), SinkStartError> {
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(SinkStartError::Config(config::ConfigErrors {
+            source_name: format!("the [{section}] settings"),
+            problems,
+        }))
+    }
 }
