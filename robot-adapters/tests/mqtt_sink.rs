@@ -32,7 +32,13 @@ impl Broker {
                 .expect("a free port")
                 .port()
         });
-        let child = Command::new("mosquitto")
+        // Debian installs it in /usr/sbin, which is not on every user's PATH.
+        let program = if std::path::Path::new("/usr/sbin/mosquitto").exists() {
+            "/usr/sbin/mosquitto"
+        } else {
+            "mosquitto"
+        };
+        let child = Command::new(program)
             .args(["-p", &port.to_string()])
             .stdout(Stdio::null())
             .stderr(Stdio::null())

@@ -998,6 +998,22 @@ mod network_sink_tests {
     }
 
     #[test]
+    fn the_example_sinks_config_is_valid() {
+        let text = include_str!("../../config/sinks.example.toml");
+        let name = "robot-adapters/config/sinks.example.toml";
+        assert_eq!(
+            ShdrConfig::from_toml(text, name).unwrap(),
+            ShdrConfig::default()
+        );
+        let m = MqttConfig::from_toml(text, name).unwrap();
+        assert_eq!(m.broker().unwrap(), ("127.0.0.1".to_string(), 1883));
+        assert_eq!(m.events_queue, MqttConfig::default().events_queue);
+        let w = WebhookConfig::from_toml(text, name).unwrap();
+        assert_eq!(w.urls, vec!["http://127.0.0.1:8080/tend".to_string()]);
+        assert_eq!(w.max_attempts, WebhookConfig::default().max_attempts);
+    }
+
+    #[test]
     fn every_bad_value_is_listed_with_its_key() {
         let e = ShdrConfig::from_toml(
             "[shdr]\nlisten = \"localhost\"\nheartbeat_ms = 1\nmax_agents = 0\n",

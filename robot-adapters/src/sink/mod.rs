@@ -17,10 +17,12 @@ use machine_state::{Execution, StatusEvent};
 /// A sink for tend's state changes (the Dobot controller, an MTConnect agent, an MQTT broker,
 /// webhook receivers).
 ///
-/// `report` never blocks and never queues: a sink keeps only the newest state and writes it as
-/// fast as its peer allows, so a slow peer sees the latest state, not a backlog. What the peer
+/// `report` never blocks. A sink keeps the newest state and writes it as fast as its peer allows,
+/// so a slow peer sees the latest state, not a backlog (the Dobot and SHDR sinks keep nothing
+/// else). The MQTT and webhook sinks also deliver every event, through bounded queues that drop
+/// the oldest waiting event when full (counted in [`SinkStatus::superseded`]). What the peer
 /// really holds is in [`SinkStatus::confirmed`]: a sink claims a state only after writing it and,
-/// where the protocol allows, reading it back.
+/// where the protocol allows, reading it back or having it acknowledged.
 pub trait StatusSink: Send + Sync {
     /// A short name for logs (`dobot`, `mtconnect`, ...).
     fn name(&self) -> &str;
@@ -50,7 +52,8 @@ pub struct SinkStatus {
     pub writes: u64,
     /// Write attempts that failed (each is retried with the newest state).
     pub failures: u64,
-    /// States replaced before they were written (the peer was slower than the changes).
+    /// States replaced before they were written (the peer was slower than the changes), and for
+    /// the queueing sinks, events dropped from a full queue.
     pub superseded: u64,
     /// The last failure, cleared by the next success.
     pub last_error: Option<String>,

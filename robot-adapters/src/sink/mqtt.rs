@@ -193,11 +193,11 @@ impl MqttSink {
         self.shared.queue().closing = true;
         self.shared.wake.notify_one();
         let task = self.task.lock().unwrap_or_else(|p| p.into_inner()).take();
-        if let Some(mut task) = task {
-            if tokio::time::timeout(wait, &mut task).await.is_err() {
-                tracing::warn!("mqtt: no clean disconnect within {wait:?}; closing the connection");
-                task.abort();
-            }
+        if let Some(mut task) = task
+            && tokio::time::timeout(wait, &mut task).await.is_err()
+        {
+            tracing::warn!("mqtt: no clean disconnect within {wait:?}; closing the connection");
+            task.abort();
         }
     }
 }

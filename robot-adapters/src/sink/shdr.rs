@@ -34,6 +34,10 @@
 //! `STOPPED` too, with `estop` `TRIGGERED`. tend's UNKNOWN and UNAVAILABLE are `UNAVAILABLE` (never a
 //! guessed state); UNKNOWN keeps `avail` AVAILABLE (the screen is seen, its state is not sure).
 //!
+//! Status: [`SinkStatus::confirmed`] is the newest state written to an agent (SHDR has no
+//! acknowledgement); `superseded` counts states replaced before any agent was sent them (every
+//! state while no agent is connected); `failures` counts agents dropped for an error.
+//!
 //! Screen text is made safe for the line format: `|` becomes `/`, line breaks, tabs and other
 //! control characters become spaces, and text that is empty after that is `UNAVAILABLE`.
 

@@ -194,10 +194,13 @@ impl StatusSink for WebhookSink {
         if self.workers.iter().any(|w| w.is_finished()) {
             return Err(SinkError::Stopped("webhook".into()));
         }
-        *self.latest.lock().unwrap_or_else(|p| p.into_inner()) = Some(Confirmed {
+        let latest = Some(Confirmed {
             seq: event.seq,
             execution: event.state.execution,
         });
+        *self.latest.lock().unwrap_or_else(|p| p.into_inner()) = latest;
+        self.statuses
+            .send_modify(|v| v.iter_mut().for_each(|s| s.latest = latest));
         for (i, t) in self.targets.iter().enumerate() {
             let dropped = {
                 let mut q = t.queue();
