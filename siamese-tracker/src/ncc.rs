@@ -29,6 +29,10 @@ pub struct NccConfig {
     pub update_rate: f32,
     /// Correlation a global re-detection needs to be believed.
     pub redetect_threshold: f32,
+    /// Correlation with the set-up template below which the box is taken to have drifted onto
+    /// something else (the updated template followed it); after `lost_after` such frames the
+    /// target is Lost and the template is reset.
+    pub drift_threshold: f32,
 }
 
 impl Default for NccConfig {
@@ -42,6 +46,7 @@ impl Default for NccConfig {
             lost_after: 2,
             update_rate: 0.08,
             redetect_threshold: 0.6,
+            drift_threshold: 0.3,
         }
     }
 }
@@ -61,6 +66,7 @@ pub struct NccTracker {
     /// Aspect ratio of the target (w / h), kept fixed.
     aspect: f32,
     bad_frames: u32,
+    drift_frames: u32,
     state: TrackState,
     score: f32,
     initialised: bool,
@@ -78,6 +84,7 @@ impl NccTracker {
             rect: Rect::new(0.0, 0.0, 1.0, 1.0),
             aspect: 1.0,
             bad_frames: 0,
+            drift_frames: 0,
             state: TrackState::Lost,
             score: 0.0,
             initialised: false,
@@ -174,6 +181,26 @@ impl Tracker for NccTracker {
         match best {
             Some((c, b)) => {
                 let visible = b.visible_share(fw, fh);
+                // Does the box still look like what was set up?
+                let c0: f32 = self
+                    .template_at(frame, b)
+                    .iter()
+                    .zip(&self.first)
+                    .map(|(p, q)| p * q)
+                    .sum();
+                if c0 < self.cfg.drift_threshold && visible > 0.9 {
+                    self.drift_frames += 1;
+                    if self.drift_frames >= self.cfg.lost_after {
+                        self.drift_frames = 0;
+                        self.current = self.first.clone();
+                        self.score = c0.max(0.0);
+                        self.state = TrackState::Lost;
+                        self.bad_frames = self.cfg.lost_after;
+                        return self.last();
+                    }
+                } else {
+                    self.drift_frames = 0;
+                }
                 self.score = (c * visible).clamp(0.0, 1.0);
                 if self.score >= self.cfg.lost_threshold {
                     self.rect = b;
@@ -262,6 +289,7 @@ impl Tracker for NccTracker {
         self.score = c;
         self.state = TrackState::Tracking;
         self.bad_frames = 0;
+        self.drift_frames = 0;
         // Start again from the template that was set up, not from what drifted.
         self.current = self.first.clone();
         Some(self.last())

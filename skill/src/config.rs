@@ -83,7 +83,7 @@ pub struct ReaderConfig {
     /// Frames taken while the arm's TCP moves faster than this (mm/s, from the Dobot feedback)
     /// are not read.
     pub max_tcp_speed: f64,
-    /// Recognition threads (0: one per core, at most 4).
+    /// Recognition threads (default 1, leaving the other cores to tracking and decoding).
     pub threads: usize,
 }
 
@@ -94,7 +94,7 @@ impl Default for ReaderConfig {
             min_hmi_width: 120.0,
             min_sharpness: 0.0015,
             max_tcp_speed: 80.0,
-            threads: 0,
+            threads: 1,
         }
     }
 }

@@ -76,6 +76,8 @@ enum Job {
         timestamp: f64,
         crop: RgbImage,
         offset: (f32, f32),
+        /// Frame pixels per crop pixel.
+        scale: f32,
     },
     Unreadable {
         frame: u64,
@@ -287,7 +289,8 @@ pub fn run(
     });
     let read_opts = ReadOptions {
         rectify: Rectify::On,
-        threads: cell.reader.threads,
+        // One recognition thread unless configured: the other core tracks and decodes.
+        threads: cell.reader.threads.max(1),
         vocabularies: cell.vocabularies.clone(),
         ..ReadOptions::default()
     };
@@ -349,7 +352,7 @@ pub fn run(
                 Some("arm moving fast")
             }
             Some(t) => {
-                let (crop, offset) = crop(&frame.image, t.rect, 0.08);
+                let (crop, offset, scale) = crop(&frame.image, t.rect, 0.08, MAX_READ_WIDTH);
                 if cell.reader.min_sharpness > 0.0
                     && sharpness(&gray_of(&crop)) < cell.reader.min_sharpness
                 {
@@ -362,6 +365,7 @@ pub fn run(
                             timestamp: frame.timestamp,
                             crop,
                             offset,
+                            scale,
                         },
                         opts.read_all,
                     );
@@ -426,9 +430,13 @@ pub fn run(
     })
 }
 
-/// The box grown by `margin` of its size on each side, cut to the frame; the crop and its
-/// top-left corner in the frame.
-fn crop(img: &RgbImage, r: Rect, margin: f32) -> (RgbImage, (f32, f32)) {
+/// Screens wider than this (pixels) are shrunk before reading: text on them is larger than the
+/// recogniser needs, and segmentation costs grow with the area.
+const MAX_READ_WIDTH: u32 = 900;
+
+/// The box grown by `margin` of its size on each side, cut to the frame and shrunk to at most
+/// `max_w` wide; the crop, its top-left corner in the frame and frame pixels per crop pixel.
+fn crop(img: &RgbImage, r: Rect, margin: f32, max_w: u32) -> (RgbImage, (f32, f32), f32) {
     let fw = img.width() as f32;
     let fh = img.height() as f32;
     let x0 = (r.x - r.w * margin).clamp(0.0, fw - 1.0).floor();
@@ -443,7 +451,13 @@ fn crop(img: &RgbImage, r: Rect, margin: f32) -> (RgbImage, (f32, f32)) {
         (y1 - y0) as u32,
     )
     .to_image();
-    (c, (x0, y0))
+    if c.width() > max_w {
+        let scale = c.width() as f32 / max_w as f32;
+        let h = ((c.height() as f32 / scale).round() as u32).max(1);
+        let small = image::imageops::resize(&c, max_w, h, image::imageops::FilterType::Triangle);
+        return (small, (x0, y0), scale);
+    }
+    (c, (x0, y0), 1.0)
 }
 
 fn read_loop(
@@ -463,6 +477,7 @@ fn read_loop(
                 timestamp,
                 crop,
                 offset,
+                scale,
             } => {
                 let t0 = Instant::now();
                 match reader.read_screen(&crop, opts) {
@@ -525,6 +540,7 @@ mod tests {
             timestamp: 0.0,
             crop: RgbImage::new(1, 1),
             offset: (0.0, 0.0),
+            scale: 1.0,
         };
         assert_eq!(q.push(read(1), false), 0);
         assert_eq!(
