@@ -10,6 +10,7 @@
 //! # url = "rtsp://10.0.0.7/stream" (anything ffmpeg reads), "http://cam/snapshot.jpg" (HTTP
 //! # snapshots, polled), "http://cam/video.mjpg" (HTTP MJPEG), "v4l2:///dev/video0"
 //! # fps = 10                      # image folders and HTTP snapshots
+//! # pace = true                   # tend serve plays a recording at its own pace
 //!
 //! [templates]                     # written by tend setup (relative to this file)
 //! machine = "machine.png"
@@ -52,6 +53,7 @@ struct RawSource {
     path: Option<PathBuf>,
     url: Option<String>,
     fps: Option<f64>,
+    pace: Option<bool>,
 }
 
 /// `[cell]`.
@@ -110,6 +112,9 @@ pub struct CellConfig {
     pub source: Option<SourceConfig>,
     /// Frame rate of image folders and HTTP snapshots.
     pub fps: Option<f64>,
+    /// `tend serve` plays a recording at its own pace, as a camera would (default); false
+    /// plays it as fast as the pipeline runs.
+    pub pace: bool,
     /// The machine template image.
     pub machine_template: PathBuf,
     /// The HMI template image.
@@ -197,6 +202,7 @@ impl CellConfig {
         }
         let mut source = None;
         let mut fps = None;
+        let mut pace = true;
         if let Some(s) = section::<RawSource>(&table, "source", &mut errors) {
             match (s.path, s.url) {
                 (Some(p), None) => source = Some(SourceConfig::Path(dir.join(p))),
@@ -215,6 +221,7 @@ impl CellConfig {
                 }
                 fps = Some(f);
             }
+            pace = s.pace.unwrap_or(true);
         }
         let templates: Option<RawTemplates> = section(&table, "templates", &mut errors);
         if !table.contains_key("templates") {
@@ -273,18 +280,14 @@ impl CellConfig {
             None
         };
         if !errors.is_empty() {
-            return Err(anyhow!(
-                "{name}: {} problem{}:\n  - {}",
-                errors.len(),
-                if errors.len() == 1 { "" } else { "s" },
-                errors.join("\n  - ")
-            ));
+            return Err(problems_error(&name, &errors));
         }
         Ok(CellConfig {
             file: file.to_path_buf(),
             name: cell_name,
             source,
             fps,
+            pace,
             machine_template,
             hmi_template,
             reader,
@@ -293,6 +296,16 @@ impl CellConfig {
             table,
         })
     }
+}
+
+/// One error listing every problem of the file `name`.
+pub fn problems_error(name: &str, errors: &[String]) -> anyhow::Error {
+    anyhow!(
+        "{name}: {} problem{}:\n  - {}",
+        errors.len(),
+        if errors.len() == 1 { "" } else { "s" },
+        errors.join("\n  - ")
+    )
 }
 
 #[cfg(test)]
