@@ -3,8 +3,11 @@
 mod arm;
 mod fusion;
 mod fusion_tradeoff;
+// The pipeline (issue 7) writes the hub; until it lands, only the service (`serve`) reads it.
+#[allow(dead_code)]
 mod hub;
 mod read_hmi;
+mod serve;
 mod sim_dobot;
 mod sim_record;
 mod source;
