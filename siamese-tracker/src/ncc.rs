@@ -245,11 +245,13 @@ impl Tracker for NccTracker {
         }
         let fw = frame.width as f32;
         let fh = frame.height as f32;
-        // Coarse pass: the first template shrunk to a quarter of its size, over the whole
-        // frame, box widths from 6 % of the frame to nearly all of it in steps of 1.25.
+        // Coarse pass: the first template at half its size (at least 20 pixels on its long
+        // side), over the whole frame, box widths from 6 % of the frame to nearly all of it in
+        // steps of 1.25; the best place at each width is a candidate.
+        let k = (self.tw.max(self.th) as f32 / 20.0).max(1.0).min(2.0);
         let coarse = NccTracker {
-            tw: (self.tw / 3).max(6),
-            th: (self.th / 3).max(6),
+            tw: ((self.tw as f32 / k) as usize).max(6),
+            th: ((self.th as f32 / k) as usize).max(6),
             ..self.clone()
         };
         let first = {
@@ -268,9 +270,11 @@ impl Tracker for NccTracker {
             bw *= 1.25;
         }
         candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-        // Fine pass around the three best, with the full template, at three scales.
+        // Fine pass around the six best, with the full template, at three scales. Parts of a
+        // target often look like the whole at a smaller size (the panels of a screen), so
+        // several widths must get their chance.
         let mut best: Option<(f32, Rect)> = None;
-        for (_, r) in candidates.into_iter().take(3) {
+        for (_, r) in candidates.into_iter().take(6) {
             let (cx, cy) = r.centre();
             let region = Rect::new(cx - r.w * 0.15, cy - r.h * 0.15, r.w * 0.3, r.h * 0.3);
             for k in [1.0 / 1.12, 1.0, 1.12] {

@@ -10,6 +10,8 @@ mod hub;
 mod live;
 mod pipeline;
 mod read_hmi;
+mod serve;
+mod service;
 mod setup;
 mod sim_dobot;
 mod sim_record;
@@ -129,6 +131,9 @@ enum Command {
     DryRun(dry_run::Args),
     /// Takes the machine and HMI templates from a frame and writes the cell config.
     Setup(setup::Args),
+    /// Runs the cell: the pipeline on its camera, every configured sink, and the supervisor
+    /// service (status page, /status, /events, /metrics, MTConnect).
+    Serve(service::Args),
     /// Tracks one target through a recording: one `x,y,w,h,score` line per frame (0,0,0,0,0
     /// while it is lost), FPS on stderr.
     Track(track::Args),
@@ -287,6 +292,7 @@ fn main() -> Result<()> {
         Command::Track(args) => track::run(args),
         Command::DryRun(args) => dry_run::run(args),
         Command::Setup(args) => setup::run(args),
+        Command::Serve(args) => service::run(args),
         Command::Frames { path, fps, json } => {
             if !source::probe(&path, fps, json)? {
                 std::process::exit(1);

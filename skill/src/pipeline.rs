@@ -495,10 +495,10 @@ fn read_loop(
                                     text: l.text.clone(),
                                     confidence: l.confidence,
                                     bbox: [
-                                        l.bbox.x + offset.0,
-                                        l.bbox.y + offset.1,
-                                        l.bbox.w,
-                                        l.bbox.h,
+                                        offset.0 + l.bbox.x * scale,
+                                        offset.1 + l.bbox.y * scale,
+                                        l.bbox.w * scale,
+                                        l.bbox.h * scale,
                                     ],
                                 })
                                 .collect(),

@@ -8,7 +8,7 @@ use crate::live::{Reconnecting, open_url};
 use crate::pipeline::{self, ArmSpeed, FrameObserver, FrameResult, Options};
 use crate::serve::ServeConfig;
 use crate::source::{self, Frame, FrameSource};
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 use robot_adapters::{
     DobotSink, FeedbackConfig, FeedbackReader, MqttConfig, MqttSink, ShdrConfig, ShdrSink,
     StatusSink, WebhookConfig, WebhookSink,
@@ -55,7 +55,9 @@ fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
         },
         None => ServeConfig::default(),
     };
-    let shdr = optional(cfg, "shdr", &mut errors, || ShdrConfig::from_toml(text, &name));
+    let shdr = optional(cfg, "shdr", &mut errors, || {
+        ShdrConfig::from_toml(text, &name)
+    });
     let mqtt = optional(cfg, "mqtt", &mut errors, || {
         // The cell's name names the topics unless the table says otherwise.
         let mut t = cfg.table.clone();
@@ -147,16 +149,19 @@ impl ArmSpeed for FeedbackSpeed {
         ];
         let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
         let speed = match *last {
-            Some((q, t, v)) if p.timestamp_ms > t => {
-                let d = ((pos[0] - q[0]).powi(2) + (pos[1] - q[1]).powi(2) + (pos[2] - q[2]).powi(2))
-                    .sqrt();
+            Some((q, t, _)) if p.timestamp_ms > t => {
+                let d =
+                    ((pos[0] - q[0]).powi(2) + (pos[1] - q[1]).powi(2) + (pos[2] - q[2]).powi(2))
+                        .sqrt();
                 d / ((p.timestamp_ms - t) as f64 / 1000.0)
             }
             Some((_, _, v)) => v,
-            None => return {
-                *last = Some((pos, p.timestamp_ms, 0.0));
-                None
-            },
+            None => {
+                return {
+                    *last = Some((pos, p.timestamp_ms, 0.0));
+                    None
+                };
+            }
         };
         *last = Some((pos, p.timestamp_ms, speed));
         Some(speed)
@@ -271,14 +276,7 @@ pub fn run(a: Args) -> Result<()> {
                 })
                 .context("starting the pipeline thread")?
         };
-        let listener = tokio::net::TcpListener::bind(tables.serve.listen)
-            .await
-            .with_context(|| {
-                format!(
-                    "[serve] listen = {}: cannot listen there (in use, or not this machine's address); pick a free port",
-                    tables.serve.listen
-                )
-            })?;
+        let listener = crate::serve::bind(&tables.serve).await?;
         println!("listening on http://{}", listener.local_addr()?);
         let shutdown = async {
             let ctrl_c = tokio::signal::ctrl_c();

@@ -15,7 +15,7 @@ pub struct Frame {
 }
 
 /// Something that yields frames in order.
-pub trait FrameSource {
+pub trait FrameSource: Send {
     /// The next frame, `None` after the last. An error for one frame (a corrupt image in a
     /// folder) does not end a folder; for a video stream it does.
     fn next_frame(&mut self) -> Option<Result<Frame>>;

@@ -60,7 +60,10 @@ fn http_get(addr: &str, path: &str) -> (u16, String) {
         .unwrap_or(0);
     let body = out.split_once("\r\n\r\n").map_or("", |b| b.1).to_string();
     // Chunked bodies: keep the JSON/XML text, drop the chunk sizes.
-    let body = if out.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+    let body = if out
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
         let mut text = String::new();
         let mut rest = body.as_str();
         while let Some((size, tail)) = rest.split_once("\r\n") {
@@ -206,7 +209,10 @@ url = "mqtt://127.0.0.1:{mqtt_port}"
     let mut since = 0;
     let mut known = None;
     while known.is_none() {
-        assert!(Instant::now() < deadline, "no machine state within {WAIT:?}");
+        assert!(
+            Instant::now() < deadline,
+            "no machine state within {WAIT:?}"
+        );
         let (code, body) = http_get(&http, &format!("/events?since={since}&wait=20"));
         assert_eq!(code, 200, "{body}");
         let v: Value = serde_json::from_str(&body).unwrap();

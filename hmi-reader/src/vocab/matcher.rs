@@ -302,8 +302,17 @@ fn read_with(
         if region == Some(Region::ModeLine) && c.states.len() == states_before {
             phrases(&mut c, &tables, i, &toks, &mut used, min_sim - 0.1, true);
         }
+        // On the alarm line, a misread state word ("FEED HOLD" read as "TEED HO0") must not
+        // become an alarm message: a looser match to a state word or mode comes first.
+        if region == Some(Region::AlarmLine) && !used.iter().any(|u| *u) {
+            phrases(&mut c, &tables, i, &toks, &mut used, min_sim - 0.2, true);
+        }
         match region {
-            Some(Region::AlarmLine) if !used.iter().any(|u| *u) && region_alarm(&mut c, i) => {
+            Some(Region::AlarmLine)
+                if !used.iter().any(|u| *u)
+                    && !looks_like_state(&tables, &line.text)
+                    && region_alarm(&mut c, i) =>
+            {
                 continue;
             }
             Some(Region::ProgramLine) => program_word(&mut c, i, &toks, &mut used),
@@ -420,6 +429,20 @@ fn alarm(c: &mut Ctx<'_>, v: &Vocabulary, i: usize, toks: &[String]) -> bool {
     c.source("alarm", i, score);
     c.states.push((Execution::Alarm, score, i));
     true
+}
+
+/// Whether a line, spaces ignored, is close to a state phrase (`MEEDHOLD` for `FEED HOLD`): a
+/// misread state word, not a message.
+fn looks_like_state(t: &Tables<'_>, text: &str) -> bool {
+    let glued: String = text
+        .chars()
+        .filter(|c| !c.is_whitespace())
+        .collect::<String>()
+        .to_ascii_uppercase();
+    t.phrases.iter().any(|(p, m)| {
+        matches!(m, Meaning::State(_))
+            && strsim::normalized_levenshtein(&glued, &p.concat().to_ascii_uppercase()) >= 0.5
+    })
 }
 
 /// Text on the alarm line that names no state or mode is an alarm message (with its code when

@@ -237,6 +237,17 @@ fn regions_say_what_a_line_is() {
     assert_eq!(f.execution, Execution::FeedHold, "{f:?}");
     let f = on_screen("haas", &[("FEED H0LO", 0.02, 0.3)]);
     assert_eq!(f.execution, Execution::Unknown);
+    // On the alarm line (a screen box a little off puts the status line there), a badly
+    // misread state word is not an alarm message.
+    for misread in ["TEED HO0", "MEEDHOLD", "rCED rOD"] {
+        let f = on_screen("haas", &[(misread, 0.02, 0.84)]);
+        assert_ne!(f.execution, Execution::Alarm, "{misread}: {f:?}");
+        assert!(f.fields.alarms.is_empty(), "{misread}: {f:?}");
+    }
+    for message in ["SPINDLE ORIENT FAULT", "DOOR OPEN", "LOW AIR PRESSURE"] {
+        let f = on_screen("haas", &[(message, 0.02, 0.84)]);
+        assert_eq!(f.execution, Execution::Alarm, "{message} is a real message");
+    }
 
     // Positions come from the DRO block only.
     let f = on_screen("fanuc", &[("X 12.500", 0.6, 0.5), ("Y 99.000", 0.02, 0.2)]);
