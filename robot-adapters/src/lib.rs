@@ -21,6 +21,20 @@ pub mod sim;
 pub mod sink;
 
 pub use backoff::Backoff;
+
+/// Installs rustls' ring crypto provider as the process default unless one is installed: every
+/// reqwest client of tend (webhooks here, HTTP cameras in the skill) needs one, since the
+/// workspace builds reqwest without a provider of its own.
+pub fn ensure_tls_provider() {
+    if rustls::crypto::CryptoProvider::get_default().is_none() {
+        // rustls deprecates ring's provider for lacking post-quantum key exchange; the
+        // alternative, aws-lc, is a C build tend avoids. Err only when another provider got
+        // installed meanwhile, which serves as well.
+        #[allow(deprecated)]
+        let provider = rustls::crypto::ring::default_provider();
+        provider.install_default().ok();
+    }
+}
 pub use dashboard::client::{ClientConfig, DashboardClient, Health, Link};
 pub use dashboard::error::DashboardError;
 pub use dashboard::robot_mode::RobotMode;

@@ -248,7 +248,7 @@ impl Tracker for NccTracker {
         // Coarse pass: the first template at half its size (at least 20 pixels on its long
         // side), over the whole frame, box widths from 6 % of the frame to nearly all of it in
         // steps of 1.25; the best place at each width is a candidate.
-        let k = (self.tw.max(self.th) as f32 / 20.0).max(1.0).min(2.0);
+        let k = (self.tw.max(self.th) as f32 / 20.0).clamp(1.0, 2.0);
         let coarse = NccTracker {
             tw: ((self.tw as f32 / k) as usize).max(6),
             th: ((self.th as f32 / k) as usize).max(6),

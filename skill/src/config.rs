@@ -243,19 +243,19 @@ impl CellConfig {
             }
         }
         let reader: ReaderConfig = section(&table, "reader", &mut errors).unwrap_or_default();
-        if !(reader.min_hmi_width >= 8.0) {
+        if reader.min_hmi_width.is_nan() || reader.min_hmi_width < 8.0 {
             errors.push(format!(
                 "[reader] min_hmi_width = {}: use at least 8 pixels",
                 reader.min_hmi_width
             ));
         }
-        if !(reader.min_sharpness >= 0.0) {
+        if reader.min_sharpness.is_nan() || reader.min_sharpness < 0.0 {
             errors.push(format!(
                 "[reader] min_sharpness = {}: use 0 (read every crop) or more",
                 reader.min_sharpness
             ));
         }
-        if !(reader.max_tcp_speed > 0.0) {
+        if reader.max_tcp_speed.is_nan() || reader.max_tcp_speed <= 0.0 {
             errors.push(format!(
                 "[reader] max_tcp_speed = {}: use a speed in mm/s above 0",
                 reader.max_tcp_speed
@@ -344,7 +344,8 @@ window = 0
         ] {
             assert!(e.contains(needle), "{needle:?} missing from:\n{e}");
         }
-        assert!(e.contains("7 problems"), "{e}");
+        // The window of 0 also makes min_votes and min_votes_unsure too large: 9 in all.
+        assert!(e.contains("9 problems"), "{e}");
     }
 
     #[test]

@@ -47,6 +47,7 @@ pub fn open_url(url: &str, fps: Option<f64>) -> Result<Box<dyn FrameSource>> {
 }
 
 fn client() -> Result<reqwest::blocking::Client> {
+    robot_adapters::ensure_tls_provider();
     reqwest::blocking::Client::builder()
         .connect_timeout(Duration::from_secs(5))
         .timeout(None)

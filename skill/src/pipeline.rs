@@ -571,7 +571,7 @@ mod tests {
             height: w,
             data: (0..w * w)
                 .map(|i| {
-                    if (i % w / 4 + i / w / 4) % 2 == 0 {
+                    if (i % w / 4 + i / w / 4).is_multiple_of(2) {
                         0.9
                     } else {
                         0.1

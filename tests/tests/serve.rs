@@ -72,7 +72,7 @@ fn http_get(addr: &str, path: &str) -> (u16, String) {
                 break;
             }
             text.push_str(&tail[..n]);
-            rest = &tail[n..].trim_start_matches("\r\n");
+            rest = tail[n..].trim_start_matches("\r\n");
         }
         text
     } else {
@@ -272,7 +272,7 @@ url = "mqtt://127.0.0.1:{mqtt_port}"
         c.subscribe("tend/demo-cell/state", rumqttc::QoS::AtLeastOnce)
             .await
             .unwrap();
-        let r = tokio::time::timeout(WAIT, async {
+        tokio::time::timeout(WAIT, async {
             loop {
                 if let Ok(rumqttc::Event::Incoming(rumqttc::Incoming::Publish(p))) = ev.poll().await
                 {
@@ -281,8 +281,7 @@ url = "mqtt://127.0.0.1:{mqtt_port}"
             }
         })
         .await
-        .expect("the retained state");
-        r
+        .expect("the retained state")
     });
     assert!(retained["execution"].is_string(), "{retained}");
     assert!(!known.is_empty());

@@ -94,14 +94,7 @@ impl WebhookSink {
     /// tokio runtime.
     pub async fn start(config: WebhookConfig) -> Result<WebhookSink, SinkStartError> {
         check_config("webhook", config.problems())?;
-        if rustls::crypto::CryptoProvider::get_default().is_none() {
-            // rustls deprecates ring's provider for lacking post-quantum key exchange; the
-            // alternative, aws-lc, is the C build this crate avoids. Err only when another
-            // provider got installed meanwhile, which serves as well.
-            #[allow(deprecated)]
-            let provider = rustls::crypto::ring::default_provider();
-            provider.install_default().ok();
-        }
+        crate::ensure_tls_provider();
         let timeout = Duration::from_millis(config.timeout_ms);
         let client = reqwest::Client::builder()
             .timeout(timeout)
