@@ -177,6 +177,36 @@ fn gray_of(img: &RgbImage) -> Gray {
     Gray::from_rgb8(img.width(), img.height(), img.as_raw())
 }
 
+/// Gray, averaged over `bin × bin` blocks (1: every pixel).
+fn gray_binned(img: &RgbImage, bin: u32) -> Gray {
+    if bin <= 1 {
+        return gray_of(img);
+    }
+    let (w, h) = (img.width() / bin, img.height() / bin);
+    let raw = img.as_raw();
+    let stride = img.width() as usize * 3;
+    let b = bin as usize;
+    let mut data = Vec::with_capacity(w as usize * h as usize);
+    let norm = 1.0 / (255.0 * (b * b) as f32);
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            let mut acc = 0f32;
+            for dy in 0..b {
+                let row = &raw[(y * b + dy) * stride + x * b * 3..][..b * 3];
+                for p in row.chunks_exact(3) {
+                    acc += 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32;
+                }
+            }
+            data.push(acc * norm);
+        }
+    }
+    Gray {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
 fn to_box(t: &siamese_tracker::Track) -> TrackBox {
     TrackBox {
         rect: [t.rect.x, t.rect.y, t.rect.w, t.rect.h],
@@ -319,10 +349,20 @@ pub fn run(
         };
         frames += 1;
         last_ts = frame.timestamp;
-        let g = gray_of(&frame.image);
         let t0 = Instant::now();
+        // Tracking needs no more than about 960 pixels across: larger frames are binned.
+        let bin = (frame.image.width() / 960).max(1);
+        let g = gray_binned(&frame.image, bin);
         let was = trackers.phase();
         let (m, h) = trackers.step(&g);
+        let up = |t: Option<siamese_tracker::Track>| {
+            t.map(|mut t| {
+                let k = bin as f32;
+                t.rect = Rect::new(t.rect.x * k, t.rect.y * k, t.rect.w * k, t.rect.h * k);
+                t
+            })
+        };
+        let (m, h) = (up(m), up(h));
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
         let phase = trackers.phase();
         hub.count(|c| {
@@ -561,6 +601,17 @@ mod tests {
             })
             .collect();
         assert_eq!(order, vec![2, 3]);
+    }
+
+    #[test]
+    fn binning_averages_blocks() {
+        let mut img = RgbImage::new(4, 2);
+        img.put_pixel(0, 0, image::Rgb([255, 255, 255]));
+        img.put_pixel(1, 1, image::Rgb([255, 255, 255]));
+        let g = gray_binned(&img, 2);
+        assert_eq!((g.width, g.height), (2, 1));
+        assert!((g.data[0] - 0.5).abs() < 1e-3 && g.data[1].abs() < 1e-6, "{:?}", g.data);
+        assert_eq!(gray_binned(&img, 1), gray_of(&img));
     }
 
     #[test]
