@@ -272,7 +272,7 @@ impl CellConfig {
             match DobotConfig::from_toml(text, &name) {
                 Ok(d) => Some(d),
                 Err(e) => {
-                    errors.push(e.to_string());
+                    errors.extend(e.problems);
                     None
                 }
             }

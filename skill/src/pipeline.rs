@@ -610,7 +610,11 @@ mod tests {
         img.put_pixel(1, 1, image::Rgb([255, 255, 255]));
         let g = gray_binned(&img, 2);
         assert_eq!((g.width, g.height), (2, 1));
-        assert!((g.data[0] - 0.5).abs() < 1e-3 && g.data[1].abs() < 1e-6, "{:?}", g.data);
+        assert!(
+            (g.data[0] - 0.5).abs() < 1e-3 && g.data[1].abs() < 1e-6,
+            "{:?}",
+            g.data
+        );
         assert_eq!(gray_binned(&img, 1), gray_of(&img));
     }
 

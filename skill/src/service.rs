@@ -93,7 +93,7 @@ fn optional<T>(
     if !cfg.table.contains_key(key) {
         return None;
     }
-    parse().map_err(|e| errors.push(e.to_string())).ok()
+    parse().map_err(|e| errors.extend(e.problems)).ok()
 }
 
 /// A recording played at its own pace, as a camera would deliver it.

@@ -288,3 +288,37 @@ url = "mqtt://127.0.0.1:{mqtt_port}"
     drop(serve);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_wrong_service_config_lists_every_problem_and_starts_nothing() {
+    let dir = std::env::temp_dir().join(format!("tend-serve-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["machine.png", "hmi.png"] {
+        std::fs::copy(root().join("examples/cells/demo").join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(
+        dir.join("cell.toml"),
+        "[cell]\nname = \"c\"\n[source]\npath = \"frames\"\n[templates]\nmachine = \"machine.png\"\nhmi = \"hmi.png\"\n[serve]\nmax_wait_s = 0\n[mqtt]\nurl = \"mqtts://broker:8883\"\n[webhook]\nurls = [\"ftp://x\"]\n[shdr]\nlisten = \"nonsense\"\n",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tend"))
+        .arg("serve")
+        .arg("--config")
+        .arg(dir.join("cell.toml"))
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    for needle in [
+        "4 problems",
+        "max_wait_s = 0",
+        "shdr.listen = \"nonsense\"",
+        "mqtts://",
+        "ftp://x",
+    ] {
+        assert!(err.contains(needle), "{needle:?} not in {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
