@@ -187,18 +187,20 @@ fn gray_binned(img: &RgbImage, bin: u32) -> Gray {
     let stride = img.width() as usize * 3;
     let b = bin as usize;
     let mut data = Vec::with_capacity(w as usize * h as usize);
-    let norm = 1.0 / (255.0 * (b * b) as f32);
+    // Integer luma (BT.601 weights in 1/256ths), summed over the block.
+    let norm = 1.0 / (255.0 * 256.0 * (b * b) as f32);
+    let mut acc = vec![0u32; w as usize];
     for y in 0..h as usize {
-        for x in 0..w as usize {
-            let mut acc = 0f32;
-            for dy in 0..b {
-                let row = &raw[(y * b + dy) * stride + x * b * 3..][..b * 3];
-                for p in row.chunks_exact(3) {
-                    acc += 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32;
+        acc.iter_mut().for_each(|a| *a = 0);
+        for dy in 0..b {
+            let row = &raw[(y * b + dy) * stride..][..w as usize * b * 3];
+            for (a, block) in acc.iter_mut().zip(row.chunks_exact(b * 3)) {
+                for p in block.chunks_exact(3) {
+                    *a += 77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32;
                 }
             }
-            data.push(acc * norm);
         }
+        data.extend(acc.iter().map(|a| *a as f32 * norm));
     }
     Gray {
         width: w,
