@@ -15,7 +15,7 @@ if [ ! -f "$DIR/recording.mp4" ]; then
 fi
 speeds=()
 for i in 1 2 3; do
-    /usr/bin/time -f "%M" -o "$DIR/rss.txt" $TEND dry-run "$DIR/recording.mp4" --json >"$DIR/run$i.json" 2>/dev/null
+    /usr/bin/time -f "%M" -o "$DIR/rss.txt" $TEND dry-run "$DIR/recording.mp4" --latest --json >"$DIR/run$i.json" 2>/dev/null
     s=$(python3 -c "import json,sys; d=json.loads(open(sys.argv[1]).read().strip().splitlines()[-1]); print(f\"{d['speed']:.2f}\")" "$DIR/run$i.json")
     kb=$(cat "$DIR/rss.txt")
     echo "run $i: ${s}x real time, peak RSS $((kb / 1024)) MB"

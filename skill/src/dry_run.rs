@@ -28,10 +28,11 @@ pub struct Args {
     /// One JSON object at the end (frames, speed, events) instead of the text timeline.
     #[arg(long)]
     pub json: bool,
-    /// Read every readable frame (reproducible; slower than real time if reading is slow)
-    /// instead of the newest one each time the reader is free.
+    /// Read the newest frame each time the reader is free, as a live camera would be read,
+    /// instead of every readable frame (the default: reproducible, and what the recording
+    /// shows). Faster than real time, this reads fewer frames per second of video than live.
     #[arg(long)]
-    pub read_all: bool,
+    pub latest: bool,
 }
 
 /// The bundled demo cell's config.
@@ -237,7 +238,7 @@ pub fn run(a: Args) -> Result<()> {
         }),
     };
     let opts = Options {
-        read_all: a.read_all,
+        read_all: !a.latest,
         hub_frame_every: 0.0,
     };
     let summary = pipeline::run(

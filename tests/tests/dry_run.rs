@@ -50,7 +50,7 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
     let video = dir.join("annotated.mp4");
     let run = tend()
         .current_dir(root())
-        .args(["dry-run", "--read-all", "--json", "--events"])
+        .args(["dry-run", "--json", "--events"])
         .arg(&events)
         .arg("--annotate")
         .arg(&video)
