@@ -270,11 +270,11 @@ impl Tracker for NccTracker {
             bw *= 1.25;
         }
         candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-        // Fine pass around the six best, with the full template, at three scales. Parts of a
-        // target often look like the whole at a smaller size (the panels of a screen), so
-        // several widths must get their chance.
+        // Fine pass around the best place of every width that matched at all, with the full
+        // template, at three scales. Parts of a target often look like the whole at a smaller
+        // size (the panels of a screen) and win the coarse pass, so every width gets its chance.
         let mut best: Option<(f32, Rect)> = None;
-        for (_, r) in candidates.into_iter().take(6) {
+        for (_, r) in candidates.into_iter().filter(|c| c.0 > 0.2) {
             let (cx, cy) = r.centre();
             let region = Rect::new(cx - r.w * 0.15, cy - r.h * 0.15, r.w * 0.3, r.h * 0.3);
             for k in [1.0 / 1.12, 1.0, 1.12] {

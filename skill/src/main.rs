@@ -137,6 +137,8 @@ enum Command {
     /// Tracks one target through a recording: one `x,y,w,h,score` line per frame (0,0,0,0,0
     /// while it is lost), FPS on stderr.
     Track(track::Args),
+    /// Finds a template anywhere in a frame: prints the best `x,y,w,h,score`.
+    Locate(track::LocateArgs),
     /// Reads every frame of a recording (image folder, MJPEG AVI, or any video ffmpeg reads) and
     /// says what it holds: a check before a dry run.
     Frames {
@@ -290,6 +292,12 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Track(args) => track::run(args),
+        Command::Locate(args) => {
+            if !track::locate(args)? {
+                std::process::exit(1);
+            }
+            Ok(())
+        }
         Command::DryRun(args) => dry_run::run(args),
         Command::Setup(args) => setup::run(args),
         Command::Serve(args) => service::run(args),

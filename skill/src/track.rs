@@ -104,3 +104,54 @@ pub fn run(a: Args) -> Result<()> {
     );
     Ok(())
 }
+
+/// Options of `tend locate`.
+#[derive(clap::Args)]
+pub struct LocateArgs {
+    /// The template image (a crop of the target, e.g. from `tend setup`).
+    #[arg(long)]
+    pub template: PathBuf,
+    /// The frame to search.
+    pub frame: PathBuf,
+    /// JSON instead of `x,y,w,h,score`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Finds a template anywhere in a frame (global search over a scale pyramid). Prints the best
+/// box and score; exits non-zero when nothing matches well enough.
+pub fn locate(a: LocateArgs) -> Result<bool> {
+    let open = |p: &std::path::Path, what: &str| -> Result<image::RgbImage> {
+        Ok(image::open(p)
+            .with_context(|| format!("{what} {}: not a readable image", p.display()))?
+            .to_rgb8())
+    };
+    let t = open(&a.template, "--template")?;
+    let f = open(&a.frame, "FRAME")?;
+    if t.width() < 4 || t.height() < 4 {
+        bail!(
+            "--template {}: at least 4x4 pixels are needed",
+            a.template.display()
+        );
+    }
+    let mut tracker = NccTracker::new(NccConfig::default());
+    let tg = gray(&t);
+    tracker.init(&tg, Rect::new(0.0, 0.0, tg.width as f32, tg.height as f32));
+    let found = tracker.redetect(&gray(&f));
+    match (found, a.json) {
+        (Some(t), true) => println!(
+            "{}",
+            serde_json::json!({"found": true, "box": [t.rect.x, t.rect.y, t.rect.w, t.rect.h], "score": t.score})
+        ),
+        (Some(t), false) => println!(
+            "{:.1},{:.1},{:.1},{:.1},{:.3}",
+            t.rect.x, t.rect.y, t.rect.w, t.rect.h, t.score
+        ),
+        (None, true) => println!("{}", serde_json::json!({"found": false})),
+        (None, false) => eprintln!(
+            "{}: the template was not found (no match scored 0.6 or more)",
+            a.frame.display()
+        ),
+    }
+    Ok(found.is_some())
+}
