@@ -104,3 +104,19 @@ pub(crate) fn check_config(section: &str, problems: Vec<String>) -> Result<(), S
         }))
     }
 }
+
+/// Waits up to `wait` until a sink's status says the peer holds event `seq` (or a newer one);
+/// the status then, or `None` on timeout or when the sink has stopped.
+pub(crate) async fn wait_confirmed(
+    status: &tokio::sync::watch::Sender<SinkStatus>,
+    seq: u64,
+    wait: std::time::Duration,
+) -> Option<SinkStatus> {
+    let mut rx = status.subscribe();
+    let ok = |s: &SinkStatus| s.confirmed.is_some_and(|c| c.seq >= seq);
+    let got = tokio::time::timeout(wait, rx.wait_for(ok))
+        .await
+        .ok()?
+        .ok()?;
+    Some(got.clone())
+}

@@ -328,13 +328,7 @@ impl ShdrSink {
     /// Waits until the event `seq` (or a newer one) has been written to an agent; the status
     /// then, or `None` after `wait`.
     pub async fn wait_confirmed(&self, seq: u64, wait: Duration) -> Option<SinkStatus> {
-        let mut rx = self.status.subscribe();
-        let ok = |s: &SinkStatus| s.confirmed.is_some_and(|c| c.seq >= seq);
-        let got = tokio::time::timeout(wait, rx.wait_for(ok))
-            .await
-            .ok()?
-            .ok()?;
-        Some(got.clone())
+        super::wait_confirmed(&self.status, seq, wait).await
     }
 }
 

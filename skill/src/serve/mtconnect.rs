@@ -292,6 +292,17 @@ fn root_attrs(ns: &'static str, file: &str) -> Vec<(&'static str, String)> {
     ]
 }
 
+/// The Header attributes every document has.
+fn header_attrs(st: &AppState) -> Vec<(&'static str, String)> {
+    vec![
+        ("creationTime", rfc3339(SystemTime::now())),
+        ("sender", SENDER.to_string()),
+        ("instanceId", st.instance_id.to_string()),
+        ("version", VERSION.to_string()),
+        ("bufferSize", buffer_size().to_string()),
+    ]
+}
+
 fn attrs<'a>(v: &'a [(&'a str, String)]) -> Vec<(&'a str, &'a str)> {
     v.iter().map(|(k, v)| (*k, v.as_str())).collect()
 }
@@ -317,15 +328,11 @@ pub fn probe_doc(st: &AppState) -> String {
         "MTConnectDevices",
         &attrs(&root_attrs(DEVICES_NS, "MTConnectDevices_1.4.xsd")),
     );
-    let header = [
-        ("creationTime", rfc3339(SystemTime::now())),
-        ("sender", SENDER.to_string()),
-        ("instanceId", st.instance_id.to_string()),
-        ("version", VERSION.to_string()),
-        ("bufferSize", buffer_size().to_string()),
+    let mut header = header_attrs(st);
+    header.extend([
         ("assetBufferSize", "1".to_string()),
         ("assetCount", "0".to_string()),
-    ];
+    ]);
     w.empty("Header", &attrs(&header));
     w.open("Devices", &[]);
     let uuid = device_uuid(&snap.cell);
@@ -421,16 +428,12 @@ fn streams_doc(st: &AppState, ring: &Ring, obs: &[Obs<'_>], next: u64) -> String
         "MTConnectStreams",
         &attrs(&root_attrs(STREAMS_NS, "MTConnectStreams_1.4.xsd")),
     );
-    let header = [
-        ("creationTime", rfc3339(SystemTime::now())),
-        ("sender", SENDER.to_string()),
-        ("instanceId", st.instance_id.to_string()),
-        ("version", VERSION.to_string()),
-        ("bufferSize", buffer_size().to_string()),
+    let mut header = header_attrs(st);
+    header.extend([
         ("nextSequence", next.to_string()),
         ("firstSequence", ring.first.to_string()),
         ("lastSequence", ring.last.to_string()),
-    ];
+    ]);
     w.empty("Header", &attrs(&header));
     w.open("Streams", &[]);
     let uuid = device_uuid(&snap.cell);
@@ -535,13 +538,7 @@ pub fn error_doc(st: &AppState, code: &str, message: &str) -> String {
         "MTConnectError",
         &attrs(&root_attrs(ERROR_NS, "MTConnectError_1.4.xsd")),
     );
-    let header = [
-        ("creationTime", rfc3339(SystemTime::now())),
-        ("sender", SENDER.to_string()),
-        ("instanceId", st.instance_id.to_string()),
-        ("version", VERSION.to_string()),
-        ("bufferSize", buffer_size().to_string()),
-    ];
+    let header = header_attrs(st);
     w.empty("Header", &attrs(&header));
     w.open("Errors", &[]);
     w.text("Error", &[("errorCode", code)], message);
