@@ -173,9 +173,7 @@ pub fn sharpness(g: &Gray) -> f32 {
     (sq / n - mean * mean) as f32
 }
 
-fn gray_of(img: &RgbImage) -> Gray {
-    Gray::from_rgb8(img.width(), img.height(), img.as_raw())
-}
+use crate::track::gray as gray_of;
 
 /// Gray, averaged over `bin × bin` blocks (1: every pixel).
 fn gray_binned(img: &RgbImage, bin: u32) -> Gray {

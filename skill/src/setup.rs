@@ -40,12 +40,12 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff", "webp", "ppm"];
-
 fn frame_at(path: &Path, at: f64) -> Result<RgbImage> {
-    let is_image = path
-        .extension()
-        .is_some_and(|e| IMAGE_EXTENSIONS.iter().any(|x| e.eq_ignore_ascii_case(x)));
+    let is_image = path.extension().is_some_and(|e| {
+        source::IMAGE_EXTENSIONS
+            .iter()
+            .any(|x| e.eq_ignore_ascii_case(x))
+    });
     if is_image {
         return Ok(image::open(path)
             .with_context(|| format!("--frame {}: not a readable image", path.display()))?

@@ -60,7 +60,8 @@ pub fn open(path: &Path, fps: Option<f64>) -> Result<Box<dyn FrameSource>> {
     Ok(Box::new(Ffmpeg::open(path)?))
 }
 
-const IMAGE_EXTENSIONS: &[&str] = &[
+/// File name extensions read as images.
+pub const IMAGE_EXTENSIONS: &[&str] = &[
     "png", "jpg", "jpeg", "bmp", "tif", "tiff", "webp", "pnm", "ppm",
 ];
 
