@@ -29,6 +29,7 @@ pub struct LineGenerator<'a> {
     sampler: TextSampler<'a>,
     fonts: Vec<(&'static FontSpec, FontRef<'static>)>,
     split: Split,
+    camera_share: f32,
 }
 
 impl<'a> LineGenerator<'a> {
@@ -45,7 +46,18 @@ impl<'a> LineGenerator<'a> {
             sampler: TextSampler::new(corpus),
             fonts,
             split,
+            camera_share: 0.0,
         })
+    }
+
+    /// Draws this share of the lines (0..=1) as a camera across the cell sees them: the line is
+    /// sampled down until its text is 5.5–9 px high, degraded at that size (blur, noise and JPEG
+    /// act on the camera's pixels) and enlarged again, as the pipeline enlarges small screen
+    /// crops. With the default 0 no extra random numbers are drawn, so the data of a seed is
+    /// the same as before the option existed.
+    pub fn with_camera_share(mut self, share: f32) -> Self {
+        self.camera_share = share.clamp(0.0, 1.0);
+        self
     }
 
     /// One sample.
@@ -156,7 +168,30 @@ impl<'a> LineGenerator<'a> {
         } else {
             rng.random_range(0.0..1.0f32)
         };
-        let canvas = Degradation { severity }.apply(&canvas, rng, px);
+        let camera_px = if self.camera_share > 0.0 && rng.random_bool(f64::from(self.camera_share))
+        {
+            Some(rng.random_range(5.5f32..9.0)).filter(|&c| c < px)
+        } else {
+            None
+        };
+        let canvas = if let Some(camera_px) = camera_px {
+            let f = camera_px / px;
+            let (w, h) = (canvas.width(), canvas.height());
+            let small = augment::resize(
+                &canvas,
+                (w as f32 * f).round() as u32,
+                (h as f32 * f).round() as u32,
+            );
+            // Milder than the full-size degradations: at this size they would make many lines
+            // unreadable to a person too.
+            let small = Degradation {
+                severity: 0.1 + 0.5 * severity,
+            }
+            .apply(&small, rng, camera_px);
+            augment::resize(&small, w, h)
+        } else {
+            Degradation { severity }.apply(&canvas, rng, px)
+        };
         let image = crop_line(&canvas, ink, rng);
         LineSample {
             image,

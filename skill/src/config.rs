@@ -21,6 +21,7 @@
 //! min_hmi_width = 120             # screens narrower than this (pixels) are not read
 //! min_sharpness = 0.002           # crops blurrier than this are not read
 //! max_tcp_speed = 80.0            # mm/s; frames taken while the arm moves faster are not read
+//! enlarge = 2.0                   # small screen crops are enlarged up to this many times
 //!
 //! [fusion]                        # see BENCHMARKS.md for the trade-off
 //! window = 10
@@ -71,6 +72,9 @@ struct RawTemplates {
     hmi: PathBuf,
 }
 
+/// The default of `[reader] enlarge` (measured in BENCHMARKS.md, reading on camera frames).
+pub const ENLARGE_DEFAULT: f32 = 2.0;
+
 /// How and when the screen is read.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -87,6 +91,10 @@ pub struct ReaderConfig {
     pub max_tcp_speed: f64,
     /// Recognition threads (default 1, leaving the other cores to tracking and decoding).
     pub threads: usize,
+    /// Screen crops narrower than the reading width (900 px) are enlarged by up to this
+    /// factor before reading (1: never): text a few pixels high is segmented and recognised
+    /// better after a smooth upsampling.
+    pub enlarge: f32,
 }
 
 impl Default for ReaderConfig {
@@ -97,6 +105,7 @@ impl Default for ReaderConfig {
             min_sharpness: 0.0015,
             max_tcp_speed: 80.0,
             threads: 1,
+            enlarge: ENLARGE_DEFAULT,
         }
     }
 }
@@ -261,6 +270,12 @@ impl CellConfig {
                 reader.max_tcp_speed
             ));
         }
+        if !(1.0..=4.0).contains(&reader.enlarge) {
+            errors.push(format!(
+                "[reader] enlarge = {}: use a factor from 1 (never enlarge) to 4",
+                reader.enlarge
+            ));
+        }
         if let Err(e) = crate::vocab::load(&reader.controller, None) {
             errors.push(format!("[reader] controller: {e:#}"));
         }
@@ -346,6 +361,21 @@ window = 0
         }
         // The window of 0 also makes min_votes and min_votes_unsure too large: 9 in all.
         assert!(e.contains("9 problems"), "{e}");
+    }
+
+    #[test]
+    fn reader_limits_are_checked_together() {
+        let text = "[reader]\nmin_hmi_width = 2\nmin_sharpness = -1\nenlarge = 0.5\n";
+        let e = CellConfig::parse(text, Path::new("/tmp/tend-no-such-dir/cell.toml"))
+            .unwrap_err()
+            .to_string();
+        for needle in [
+            "min_hmi_width = 2: use at least 8",
+            "min_sharpness = -1",
+            "enlarge = 0.5: use a factor from 1 (never enlarge) to 4",
+        ] {
+            assert!(e.contains(needle), "{needle:?} missing from:\n{e}");
+        }
     }
 
     #[test]

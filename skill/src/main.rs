@@ -264,6 +264,10 @@ enum Command {
         /// Write PNG files and labels.tsv into --out instead of a shard.
         #[arg(long)]
         preview: bool,
+        /// Share of lines drawn at camera resolution (text 5.5-9 px high, degraded there,
+        /// enlarged again); 0 leaves a seed's data as it always was.
+        #[arg(long, default_value_t = 0.0)]
+        camera_share: f32,
     },
     /// Measures fusion settings: latency and false state changes on random noisy sequences.
     FusionTradeoff {
@@ -404,6 +408,7 @@ fn main() -> Result<()> {
             gcode,
             threads,
             preview,
+            camera_share,
         } => {
             let split = match split {
                 SplitArg::Train => hmi_synth::Split::Train,
@@ -411,9 +416,9 @@ fn main() -> Result<()> {
             };
             let corpus = synth::load_corpus(&gcode)?;
             if preview {
-                synth::synth_preview(&out, split, count, seed, &corpus)
+                synth::synth_preview(&out, split, count, seed, &corpus, camera_share)
             } else {
-                synth::synth_lines(&out, split, count, seed, &corpus, threads)
+                synth::synth_lines(&out, split, count, seed, &corpus, threads, camera_share)
             }
         }
     }

@@ -399,6 +399,7 @@ pub fn run(
                     hub.count(|c| c.skipped_blur += 1);
                     Some("screen blurred")
                 } else {
+                    let (crop, scale) = enlarge(crop, scale, MAX_READ_WIDTH, cell.reader.enlarge);
                     let dropped = queue.push(
                         Job::Read {
                             frame: frame.index,
@@ -498,6 +499,20 @@ fn crop(img: &RgbImage, r: Rect, margin: f32, max_w: u32) -> (RgbImage, (f32, f3
         return (small, (x0, y0), scale);
     }
     (c, (x0, y0), 1.0)
+}
+
+/// Enlarges a small crop (by up to `up`×, to at most `max_w` wide; Catmull-Rom): the
+/// segmentation and the recogniser read text 5–6 px high better after a smooth upsampling.
+/// Returns the crop and its frame pixels per crop pixel (`scale` was that before).
+fn enlarge(c: RgbImage, scale: f32, max_w: u32, up: f32) -> (RgbImage, f32) {
+    let f = (max_w as f32 / c.width() as f32).min(up);
+    if f > 1.2 {
+        let w = (c.width() as f32 * f).round() as u32;
+        let h = (c.height() as f32 * f).round() as u32;
+        let big = image::imageops::resize(&c, w, h, image::imageops::FilterType::CatmullRom);
+        return (big, scale / f);
+    }
+    (c, scale)
 }
 
 fn read_loop(
@@ -601,6 +616,20 @@ mod tests {
             })
             .collect();
         assert_eq!(order, vec![2, 3]);
+    }
+
+    #[test]
+    fn small_crops_are_enlarged_and_their_scale_follows() {
+        let (big, scale) = enlarge(RgbImage::new(300, 100), 1.0, 900, 2.0);
+        assert_eq!((big.width(), big.height()), (600, 200));
+        assert!((scale - 0.5).abs() < 1e-6, "{scale}");
+        // Capped by the reading width, and left alone when the gain would be small.
+        let (c, scale) = enlarge(RgbImage::new(600, 100), 1.0, 900, 2.0);
+        assert_eq!((c.width(), scale), (900, 1.0 / 1.5));
+        let (c, scale) = enlarge(RgbImage::new(800, 100), 1.0, 900, 2.0);
+        assert_eq!((c.width(), scale), (800, 1.0));
+        let (c, _) = enlarge(RgbImage::new(300, 100), 1.0, 900, 1.0);
+        assert_eq!(c.width(), 300);
     }
 
     #[test]

@@ -65,6 +65,7 @@ pub fn synth_lines(
     seed: u64,
     corpus: &[String],
     threads: usize,
+    camera_share: f32,
 ) -> Result<()> {
     let threads = threads.max(1);
     let per = count.div_ceil(threads);
@@ -72,7 +73,8 @@ pub fn synth_lines(
         let handles: Vec<_> = (0..threads)
             .map(|t| {
                 s.spawn(move || -> Result<Vec<u8>> {
-                    let generator = LineGenerator::new(corpus, split)?;
+                    let generator =
+                        LineGenerator::new(corpus, split)?.with_camera_share(camera_share);
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed.wrapping_mul(1_000_003).wrapping_add(t as u64),
                     );
@@ -113,9 +115,10 @@ pub fn synth_preview(
     n: usize,
     seed: u64,
     corpus: &[String],
+    camera_share: f32,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let generator = LineGenerator::new(corpus, split)?;
+    let generator = LineGenerator::new(corpus, split)?.with_camera_share(camera_share);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut tsv = String::new();
     for i in 0..n {
