@@ -21,7 +21,7 @@
 //! min_hmi_width = 120             # screens narrower than this (pixels) are not read
 //! min_sharpness = 0.002           # crops blurrier than this are not read
 //! max_tcp_speed = 80.0            # mm/s; frames taken while the arm moves faster are not read
-//! enlarge = 2.0                   # small screen crops are enlarged up to this many times
+//! enlarge = 1.0                   # small screen crops are enlarged up to this many times
 //!
 //! [fusion]                        # see BENCHMARKS.md for the trade-off
 //! window = 10
@@ -73,7 +73,7 @@ struct RawTemplates {
 }
 
 /// The default of `[reader] enlarge` (measured in BENCHMARKS.md, reading on camera frames).
-pub const ENLARGE_DEFAULT: f32 = 2.0;
+pub const ENLARGE_DEFAULT: f32 = 1.0;
 
 /// How and when the screen is read.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
