@@ -140,7 +140,9 @@ impl Gray {
         }
     }
 
-    /// Bilinear sample at (x, y) in pixel-centre coordinates, clamped at the border.
+    /// Bilinear sample at (x, y) in pixel-centre coordinates, clamped at the border (the
+    /// definition `resample` is checked against).
+    #[cfg(test)]
     fn at(&self, x: f32, y: f32) -> f32 {
         let w = self.width as usize;
         let h = self.height as usize;
@@ -168,20 +170,93 @@ impl Gray {
         let kx = (sx.ceil() as usize).clamp(1, 4);
         let ky = (sy.ceil() as usize).clamp(1, 4);
         let mut out = vec![0f32; w * h];
+        let (fw, fh) = (self.width as usize, self.height as usize);
+        if fw == 0 || fh == 0 {
+            return out;
+        }
         let norm = 1.0 / (kx * ky) as f32;
+        // The bilinear taps of every sample column and row, computed once (the same arithmetic
+        // as `at`, so the result is the same to the bit).
+        let taps = |start: f32, step: f32, k: usize, n: usize, size: usize| {
+            let mut t = Vec::with_capacity(n * k);
+            for o in 0..n {
+                for i in 0..k {
+                    let v = start + (o as f32 + (i as f32 + 0.5) / k as f32) * step;
+                    let v = (v - 0.5).clamp(0.0, (size - 1) as f32);
+                    let v0 = v as usize;
+                    t.push((v0, (v0 + 1).min(size - 1), v - v0 as f32));
+                }
+            }
+            t
+        };
+        let xs = taps(r.x, sx, kx, w, fw);
+        let ys = taps(r.y, sy, ky, h, fh);
+        let d = &self.data;
         for oy in 0..h {
+            let row_taps = &ys[oy * ky..(oy + 1) * ky];
             for ox in 0..w {
                 let mut acc = 0f32;
-                for j in 0..ky {
-                    let y = r.y + (oy as f32 + (j as f32 + 0.5) / ky as f32) * sy;
-                    for i in 0..kx {
-                        let x = r.x + (ox as f32 + (i as f32 + 0.5) / kx as f32) * sx;
-                        acc += self.at(x, y);
+                for &(y0, y1, fy) in row_taps {
+                    let (r0, r1) = (&d[y0 * fw..(y0 + 1) * fw], &d[y1 * fw..(y1 + 1) * fw]);
+                    for &(x0, x1, fx) in &xs[ox * kx..(ox + 1) * kx] {
+                        let a = r0[x0] * (1.0 - fx) + r0[x1] * fx;
+                        let b = r1[x0] * (1.0 - fx) + r1[x1] * fx;
+                        acc += a * (1.0 - fy) + b * fy;
                     }
                 }
                 out[oy * w + ox] = acc * norm;
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `resample` with its tap tables gives exactly what sampling `at` point by point gives,
+    /// when shrinking, enlarging and reaching past the border.
+    #[test]
+    fn resample_matches_point_sampling_to_the_bit() {
+        let (w, h) = (37u32, 23u32);
+        let data: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 7919) % 251) as f32 / 250.0)
+            .collect();
+        let g = Gray {
+            width: w,
+            height: h,
+            data,
+        };
+        for (r, ow, oh) in [
+            (Rect::new(0.0, 0.0, 37.0, 23.0), 9, 6),
+            (Rect::new(3.3, 2.1, 10.0, 7.0), 25, 17),
+            (Rect::new(-5.0, -4.0, 50.0, 30.0), 13, 8),
+            (Rect::new(1.0, 1.0, 30.0, 21.0), 10, 7),
+        ] {
+            let fast = g.resample(r, ow, oh);
+            let sx = r.w / ow as f32;
+            let sy = r.h / oh as f32;
+            let kx = (sx.ceil() as usize).clamp(1, 4);
+            let ky = (sy.ceil() as usize).clamp(1, 4);
+            for oy in 0..oh {
+                for ox in 0..ow {
+                    let mut acc = 0f32;
+                    for j in 0..ky {
+                        let y = r.y + (oy as f32 + (j as f32 + 0.5) / ky as f32) * sy;
+                        for i in 0..kx {
+                            let x = r.x + (ox as f32 + (i as f32 + 0.5) / kx as f32) * sx;
+                            acc += g.at(x, y);
+                        }
+                    }
+                    let slow = acc * (1.0 / (kx * ky) as f32);
+                    assert_eq!(
+                        fast[oy * ow + ox].to_bits(),
+                        slow.to_bits(),
+                        "{r:?} {ox},{oy}"
+                    );
+                }
+            }
+        }
     }
 }

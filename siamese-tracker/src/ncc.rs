@@ -331,6 +331,25 @@ fn normalise(t: &mut [f32]) {
     }
 }
 
+/// A dot product over eight independent partial sums, which the compiler turns into SIMD
+/// (a single running sum must add in order and cannot be vectorised).
+fn dot8(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(p, q)| p * q)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
 /// The position of the best normalised cross-correlation of a normalised template over an
 /// image: (correlation, x, y) of the template's top-left corner.
 fn best_ncc(
@@ -377,8 +396,7 @@ fn best_ncc(
             let mut dot = 0f32;
             for ty in 0..th {
                 let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
-                let trow = &t[ty * tw..(ty + 1) * tw];
-                dot += row.iter().zip(trow).map(|(p, q)| p * q).sum::<f32>();
+                dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
             }
             let c = (dot as f64 / var.sqrt()) as f32;
             if best.is_none_or(|(bc, _, _)| c > bc) {

@@ -22,6 +22,10 @@ pub struct Args {
     /// Write every state change as one JSON object per line.
     #[arg(long)]
     pub events: Option<PathBuf>,
+    /// Write what the reader made of every frame it read (the frame's own state, why it is
+    /// UNKNOWN, the lines with boxes) as one JSON object per line.
+    #[arg(long)]
+    pub readings: Option<PathBuf>,
     /// Write an annotated video (boxes, lines read, state) through ffmpeg (.mp4, .mkv, .avi).
     #[arg(long)]
     pub annotate: Option<PathBuf>,
@@ -212,6 +216,13 @@ pub fn run(a: Args) -> Result<()> {
         )),
         None => None,
     };
+    let mut readings_out = match &a.readings {
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p)
+                .with_context(|| format!("--readings {}: cannot create the file", p.display()))?,
+        )),
+        None => None,
+    };
     let video_out = match &a.annotate {
         Some(p) => {
             // The size of the first frame decides; peek by opening the source a second time.
@@ -240,6 +251,7 @@ pub fn run(a: Args) -> Result<()> {
     let opts = Options {
         read_all: !a.latest,
         hub_frame_every: 0.0,
+        keep_readings: readings_out.is_some(),
     };
     let summary = pipeline::run(
         src.as_mut(),
@@ -259,6 +271,13 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(w) = &mut events_out {
         for ev in &summary.events {
             serde_json::to_writer(&mut *w, ev)?;
+            w.write_all(b"\n")?;
+        }
+        w.flush()?;
+    }
+    if let Some(w) = &mut readings_out {
+        for r in &summary.readings {
+            serde_json::to_writer(&mut *w, r)?;
             w.write_all(b"\n")?;
         }
         w.flush()?;

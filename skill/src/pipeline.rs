@@ -43,6 +43,26 @@ pub struct Options {
     /// Encode the annotated frame for the hub (the status page) at most this often, seconds of
     /// source time (0: never).
     pub hub_frame_every: f64,
+    /// Keep what the reader made of every frame it read ([`Summary::readings`]).
+    pub keep_readings: bool,
+}
+
+/// What the reader made of one frame (kept with [`Options::keep_readings`]).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FrameReading {
+    /// Frame index.
+    pub frame: u64,
+    /// Source time, seconds.
+    pub time: f64,
+    /// The execution state this frame alone says (before fusion).
+    pub execution: machine_state::Execution,
+    /// Its confidence.
+    pub confidence: f32,
+    /// Why it is UNKNOWN, when it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unknown_because: Option<String>,
+    /// The lines read, in frame pixels.
+    pub lines: Vec<LineSeen>,
 }
 
 /// What happened to one frame, for annotation and progress.
@@ -144,6 +164,8 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// Events emitted.
     pub events: Vec<StatusEvent>,
+    /// Every frame's reading, in order (with [`Options::keep_readings`]; empty otherwise).
+    pub readings: Vec<FrameReading>,
 }
 
 /// Sharpness of a gray crop: variance of its 4-neighbour Laplacian (values 0..1).
@@ -330,7 +352,16 @@ pub fn run(
         let hub = hub.clone();
         std::thread::Builder::new()
             .name("tend-reader".into())
-            .spawn(move || read_loop(&queue, &reader, &read_opts, fusion, &hub))
+            .spawn(move || {
+                read_loop(
+                    &queue,
+                    &reader,
+                    &read_opts,
+                    fusion,
+                    &hub,
+                    opts.keep_readings,
+                )
+            })
             .context("starting the reader thread")?
     };
     let mut trackers = Trackers::new(&cell.machine_template, &cell.hmi_template);
@@ -457,7 +488,7 @@ pub fn run(
         }
     }
     queue.close();
-    let events = reader_thread
+    let (events, readings) = reader_thread
         .join()
         .map_err(|_| anyhow!("the reader thread failed; this is a bug, please report it"))??;
     if let Some(e) = failure {
@@ -468,6 +499,7 @@ pub fn run(
         source_seconds: last_ts,
         wall_seconds: started.elapsed().as_secs_f64(),
         events,
+        readings,
     })
 }
 
@@ -521,9 +553,11 @@ fn read_loop(
     opts: &ReadOptions,
     fusion: FusionConfig,
     hub: &Hub,
-) -> Result<Vec<StatusEvent>> {
+    keep_readings: bool,
+) -> Result<(Vec<StatusEvent>, Vec<FrameReading>)> {
     let mut fuser = Fuser::new(fusion);
     let mut events = Vec::new();
+    let mut readings = Vec::new();
     while let Some(job) = queue.pop() {
         let obs = match job {
             Job::Unreadable { frame, timestamp } => Observation::unreadable(frame, timestamp),
@@ -542,22 +576,31 @@ fn read_loop(
                             c.read += 1;
                             c.read_ms = ms;
                         });
-                        hub.set_lines(
-                            reading
-                                .lines
-                                .iter()
-                                .map(|l| LineSeen {
-                                    text: l.text.clone(),
-                                    confidence: l.confidence,
-                                    bbox: [
-                                        offset.0 + l.bbox.x * scale,
-                                        offset.1 + l.bbox.y * scale,
-                                        l.bbox.w * scale,
-                                        l.bbox.h * scale,
-                                    ],
-                                })
-                                .collect(),
-                        );
+                        let lines: Vec<LineSeen> = reading
+                            .lines
+                            .iter()
+                            .map(|l| LineSeen {
+                                text: l.text.clone(),
+                                confidence: l.confidence,
+                                bbox: [
+                                    offset.0 + l.bbox.x * scale,
+                                    offset.1 + l.bbox.y * scale,
+                                    l.bbox.w * scale,
+                                    l.bbox.h * scale,
+                                ],
+                            })
+                            .collect();
+                        if keep_readings {
+                            readings.push(FrameReading {
+                                frame,
+                                time: timestamp,
+                                execution: reading.fields.execution,
+                                confidence: reading.fields.confidence,
+                                unknown_because: reading.fields.unknown_because.clone(),
+                                lines: lines.clone(),
+                            });
+                        }
+                        hub.set_lines(lines);
                         Observation::from_fields(frame, timestamp, &reading.fields)
                     }
                     // A crop the reader cannot take (too small after rectification, say) is
@@ -577,7 +620,7 @@ fn read_loop(
             None => hub.set_state(fuser.state().clone()),
         }
     }
-    Ok(events)
+    Ok((events, readings))
 }
 
 #[cfg(test)]

@@ -256,6 +256,7 @@ pub fn run(a: Args) -> Result<()> {
                     let opts = Options {
                         read_all: false,
                         hub_frame_every: 0.5,
+                        keep_readings: false,
                     };
                     let r = pipeline::run(
                         src.as_mut(),

@@ -48,10 +48,13 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
     let dir = temp("demo");
     let events = dir.join("events.jsonl");
     let video = dir.join("annotated.mp4");
+    let readings = dir.join("readings.jsonl");
     let run = tend()
         .current_dir(root())
         .args(["dry-run", "--json", "--events"])
         .arg(&events)
+        .arg("--readings")
+        .arg(&readings)
         .arg("--annotate")
         .arg(&video)
         .output()
@@ -100,6 +103,43 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
         assert_eq!(l["seq"], i as u64 + 1);
         assert_eq!(l["state"]["execution"], timeline[i]["execution"]);
     }
+    // The readings file has one object per frame read (the counters' `read`), in frame order,
+    // each frame's own state with the lines behind it; a frame's own state is wrong far less
+    // often than it is right (fusion absorbs the rest).
+    let per_frame: Vec<Value> = std::fs::read_to_string(&readings)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        per_frame.len() as u64,
+        out["counters"]["read"].as_u64().unwrap()
+    );
+    let (mut right, mut wrong) = (0, 0);
+    for w in per_frame.windows(2) {
+        assert!(w[0]["frame"].as_u64() < w[1]["frame"].as_u64());
+    }
+    for r in &per_frame {
+        let (t, state) = (
+            r["time"].as_f64().unwrap(),
+            r["execution"].as_str().unwrap(),
+        );
+        if state == "UNKNOWN" {
+            assert!(r["unknown_because"].is_string(), "{r}");
+            continue;
+        }
+        assert!(!r["lines"].as_array().unwrap().is_empty(), "{r}");
+        let truth = spans
+            .iter()
+            .find(|(s, e, _)| *s <= t && *e > t)
+            .map(|s| &s.2);
+        if truth.is_some_and(|x| x == state) {
+            right += 1;
+        } else {
+            wrong += 1;
+        }
+    }
+    assert!(right >= 10 * wrong.max(1), "{right} right, {wrong} wrong");
     // The annotated video has every frame.
     let probe = tend()
         .arg("frames")
