@@ -9,19 +9,20 @@
 #
 # Two loads, three runs each, every run on a fresh server:
 #   saturation: wrk -t2 -c32, as fast as wrk goes (throughput, and latency at that throughput);
-#   at rate:    wrk -t2 -c40 with each connection waiting after every answer so that the offered
-#               rate is about ${TEND_LOAD_RATE:-6000} req/s (latency at the target's rate; wrk, unlike
-#               wrk2, does not correct for coordinated omission).
+#   at rate:    wrk -t2 -c40 with each connection waiting 40000 / ${TEND_LOAD_RATE:-8000} ms after every
+#               answer (whole ms), so that the rate stays a little above the target's 5000 req/s
+#               (about 5500 arrive: latency at the target's rate; wrk, unlike wrk2, does not
+#               correct for coordinated omission).
 # Prints each run, the medians, and PASS or FAIL against the target for each load; exits 0 only
 # when both pass. Needs wrk (Debian: apt-get install -y wrk), curl and python3.
 # Knobs: TEND_LOAD_SECONDS (20), TEND_LOAD_FROM (18; FROM + SECONDS at most 39), TEND_LOAD_RATE
-# (6000), TEND_LOAD_KEEP (a folder to keep wrk's output and the /metrics scrapes in).
+# (8000), TEND_LOAD_KEEP (a folder to keep wrk's output and the /metrics scrapes in).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
 SECS=${TEND_LOAD_SECONDS:-20}
 FROM=${TEND_LOAD_FROM:-18}
-RATE=${TEND_LOAD_RATE:-6000}
+RATE=${TEND_LOAD_RATE:-8000}
 if [ $((FROM + SECS)) -gt 39 ]; then
     echo "TEND_LOAD_FROM=$FROM + TEND_LOAD_SECONDS=$SECS: keep the sum at most 39 (the recording is 40 s and must outlast the load)" >&2
     exit 2
@@ -35,7 +36,9 @@ done
 cargo build --release -q -p skill
 TEND=$ROOT/target/release/tend
 
-DIR=$(mktemp -d /tmp/tend-status-load.XXXXXX)
+# Under target/ (this checkout's own) rather than /tmp, which other work on the machine shares.
+mkdir -p target
+DIR=$(mktemp -d "$ROOT/target/status-load.XXXXXX")
 PID=
 cleanup() {
     if [ -n "$PID" ]; then
