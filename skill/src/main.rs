@@ -7,7 +7,6 @@ mod dry_run;
 mod fusion;
 mod fusion_tradeoff;
 mod hub;
-mod live;
 mod pipeline;
 mod read_hmi;
 mod serve;
@@ -15,10 +14,12 @@ mod service;
 mod setup;
 mod sim_dobot;
 mod sim_record;
-mod source;
 mod synth;
 mod track;
 mod vocab;
+
+// The frame sources live in the library (src/lib.rs) so that integration tests reach them.
+use skill::{live, source};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
