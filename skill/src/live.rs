@@ -2,47 +2,121 @@
 //! HTTP MJPEG cameras, and reconnection with backoff after a drop.
 //!
 //! URLs:
-//! * `rtsp://…`, `rtsps://…`, `rtmp://…`, `srt://…`, `udp://…`: ffmpeg (RTSP over TCP).
+//! * `rtsp://…`, `rtsps://…`: ffmpeg's RTSP client over TCP (`-rtsp_transport tcp`: the RTP
+//!   packets come interleaved on the RTSP connection, so no UDP ports and no lost packets), with
+//!   a socket timeout of [`STREAM_TIMEOUT`] (`-timeout`, `-stimeout` before ffmpeg 5).
+//! * `rtmp://…`, `srt://…`, `tcp://…` (`-rw_timeout`), `udp://…` (`-timeout`): ffmpeg, with the
+//!   same timeout.
 //! * `v4l2:///dev/video0`: a USB/V4L2 camera through ffmpeg's `v4l2` input.
 //! * `http://…`: asked once; an `image/*` answer makes it a snapshot camera (polled at the
 //!   config's fps), a `multipart/x-mixed-replace` answer an MJPEG stream.
+//!
+//! Messages name the camera by its URL without the password, with ffmpeg's reason (connection
+//! refused, 404, timed out). [`Reconnecting`] (what `tend serve` reads) reopens a failed or
+//! ended source with backoff, numbers frames on across connections and never yields an error.
+//!
+//! Tested: `tests/tests/rtsp.rs` runs [`open_url`] and [`Reconnecting`] against an RTSP server
+//! written in the test (OPTIONS, DESCRIBE, SETUP with interleaved TCP only, PLAY, TEARDOWN)
+//! that relays ffmpeg's real-time RTP/JPEG (RFC 2435) stream of a test pattern: the frames come
+//! at the pattern's size and rate, the first is the pattern's first, each differs from the one
+//! before; a connection the server drops and a stream that freezes with its socket open are
+//! reconnected, frames numbered on; a camera that answers but sends nothing, an unreachable
+//! port (retried with growing waits until the camera comes up) and a wrong stream path (404)
+//! give errors naming the URL. The HTTP snapshot and MJPEG cameras are tested below against a
+//! loopback server. Not tested: V4L2 (no camera in CI), RTSP over UDP, `rtsps://` (TLS), H.264
+//! and H.265 streams (ffmpeg decodes them as it decodes files), camera authentication (Basic
+//! and Digest, ffmpeg's), and the other ffmpeg schemes (the `udp://` and `tcp://` timeouts were
+//! checked by hand).
 
 use crate::source::{Ffmpeg, Frame, FrameSource};
 use anyhow::{Context, Result, anyhow, bail};
 use robot_adapters::Backoff;
 use std::io::Read;
-use std::path::Path;
-use std::sync::Arc;
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
-/// Opens a live URL once (no reconnection; see [`Reconnecting`]).
+/// How long ffmpeg waits on a silent stream (a camera that accepts the connection but does not
+/// answer, or stops sending) before it gives up, so that [`Reconnecting`] reconnects instead of
+/// waiting for ever. Some cameras take several seconds to send their first frame.
+pub const STREAM_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// ffmpeg's option for the RTSP client's socket timeout (microseconds): `-timeout` since ffmpeg
+/// 5.0; 4.x called it `-stimeout`, and its `-timeout` made the client wait for a connection as a
+/// server instead.
+fn rtsp_timeout_option() -> &'static str {
+    static OPTION: OnceLock<&'static str> = OnceLock::new();
+    OPTION.get_or_init(|| {
+        let help = Command::new("ffmpeg")
+            .args(["-hide_banner", "-h", "demuxer=rtsp"])
+            .stdin(Stdio::null())
+            .stderr(Stdio::null())
+            .output();
+        match help {
+            Ok(o) if String::from_utf8_lossy(&o.stdout).contains("-stimeout") => "-stimeout",
+            _ => "-timeout",
+        }
+    })
+}
+
+/// `url` for messages: without the password of `rtsp://user:password@host/...`.
+pub fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    let authority = rest.split(['/', '?', '#']).next().unwrap_or("");
+    match authority.rsplit_once('@') {
+        Some((userinfo, host)) => {
+            let user = userinfo.split(':').next().unwrap_or("");
+            let shown = if userinfo.contains(':') {
+                format!("{user}:***@{host}")
+            } else {
+                format!("{user}@{host}")
+            };
+            format!("{scheme}://{shown}{}", &rest[authority.len()..])
+        }
+        None => url.to_string(),
+    }
+}
+
+/// Opens a live URL once (no reconnection; see [`Reconnecting`]). RTSP is read over TCP
+/// (interleaved RTP: no UDP ports to open, no lost packets), and every stream ffmpeg reads
+/// gives up after [`STREAM_TIMEOUT`] without data.
 pub fn open_url(url: &str, fps: Option<f64>) -> Result<Box<dyn FrameSource>> {
     let lower = url.to_ascii_lowercase();
+    let name = redact(url);
+    let timeout = STREAM_TIMEOUT.as_micros().to_string();
     if let Some(dev) = lower.strip_prefix("v4l2://") {
         let dev = &url[url.len() - dev.len()..];
-        return Ok(Box::new(Ffmpeg::open_input(
-            Path::new(dev),
-            &["-f", "v4l2"],
-        )?));
+        return Ok(Box::new(Ffmpeg::open_live(dev, &name, &["-f", "v4l2"])?));
     }
     if lower.starts_with("rtsp://") || lower.starts_with("rtsps://") {
-        return Ok(Box::new(Ffmpeg::open_input(
-            Path::new(url),
-            &["-rtsp_transport", "tcp"],
+        let before = ["-rtsp_transport", "tcp", rtsp_timeout_option(), &timeout];
+        return Ok(Box::new(Ffmpeg::open_live(url, &name, &before)?));
+    }
+    if lower.starts_with("udp://") {
+        return Ok(Box::new(Ffmpeg::open_live(
+            url,
+            &name,
+            &["-timeout", &timeout],
         )?));
     }
-    if ["rtmp://", "srt://", "udp://", "tcp://"]
+    if ["rtmp://", "srt://", "tcp://"]
         .iter()
         .any(|p| lower.starts_with(p))
     {
-        return Ok(Box::new(Ffmpeg::open_input(Path::new(url), &[])?));
+        return Ok(Box::new(Ffmpeg::open_live(
+            url,
+            &name,
+            &["-rw_timeout", &timeout],
+        )?));
     }
     if lower.starts_with("http://") || lower.starts_with("https://") {
         return open_http(url, fps.unwrap_or(5.0));
     }
     bail!(
-        "source url {url:?}: use rtsp://, v4l2:///dev/videoN, http:// (snapshot or MJPEG) or another stream ffmpeg reads"
+        "source url {name:?}: use rtsp://, v4l2:///dev/videoN, http:// (snapshot or MJPEG) or another stream ffmpeg reads"
     )
 }
 
@@ -218,7 +292,7 @@ impl FrameSource for Mjpeg {
 
 /// A live source that reopens itself after an error or an end, waiting longer after each
 /// failure (100 ms doubling to 5 s, reset by a good frame). Frames are numbered and stamped
-/// across reconnections; it ends only when `stop` is set.
+/// across reconnections; it never yields an error and ends only when `stop` is set.
 pub struct Reconnecting {
     open: Box<dyn FnMut() -> Result<Box<dyn FrameSource>> + Send>,
     current: Option<Box<dyn FrameSource>>,
@@ -227,12 +301,14 @@ pub struct Reconnecting {
     index: u64,
     started: Instant,
     name: String,
+    on_failure: Option<Box<dyn FnMut() + Send>>,
     /// Errors and drops so far.
     pub failures: u64,
 }
 
 impl Reconnecting {
-    /// `open` makes a fresh connection; `name` is for messages.
+    /// `open` makes a fresh connection; `name` is for messages (a URL is shown without its
+    /// password).
     pub fn new(
         name: impl Into<String>,
         open: impl FnMut() -> Result<Box<dyn FrameSource>> + Send + 'static,
@@ -245,13 +321,34 @@ impl Reconnecting {
             stop,
             index: 0,
             started: Instant::now(),
-            name: name.into(),
+            name: redact(&name.into()),
+            on_failure: None,
             failures: 0,
         }
     }
 
-    fn wait(&mut self) {
+    /// Calls `f` at every failure (a connection that could not be made, an error, a drop): for
+    /// a metric.
+    pub fn on_failure(mut self, f: impl FnMut() + Send + 'static) -> Self {
+        self.on_failure = Some(Box::new(f));
+        self
+    }
+
+    /// Counts a failure, says it (`why`, with the source's name unless it holds it), and waits
+    /// the backoff's next wait, or until `stop`.
+    fn fail(&mut self, why: &str, then: &str) {
+        self.failures += 1;
+        if let Some(f) = self.on_failure.as_mut() {
+            f();
+        }
         let d = self.backoff.fail();
+        let why = if why.contains(&self.name) {
+            why.to_string()
+        } else {
+            format!("{}: {why}", self.name)
+        };
+        tracing::warn!("{why}; {then} in {:.1} s", d.as_secs_f64());
+        eprintln!("{why}; {then} in {:.1} s", d.as_secs_f64());
         let until = Instant::now() + d;
         while Instant::now() < until && !self.stop.load(Ordering::Relaxed) {
             std::thread::sleep(Duration::from_millis(20).min(until - Instant::now()));
@@ -265,19 +362,11 @@ impl FrameSource for Reconnecting {
             if self.stop.load(Ordering::Relaxed) {
                 return None;
             }
-            if self.current.is_none() {
+            let Some(src) = self.current.as_mut() else {
                 match (self.open)() {
                     Ok(s) => self.current = Some(s),
-                    Err(e) => {
-                        self.failures += 1;
-                        tracing::warn!("{}: {e:#}; retrying", self.name);
-                        eprintln!("{}: {e:#}; retrying", self.name);
-                        self.wait();
-                        continue;
-                    }
+                    Err(e) => self.fail(&format!("{e:#}"), "retrying"),
                 }
-            }
-            let Some(src) = self.current.as_mut() else {
                 continue;
             };
             match src.next_frame() {
@@ -289,16 +378,12 @@ impl FrameSource for Reconnecting {
                     return Some(Ok(f));
                 }
                 Some(Err(e)) => {
-                    self.failures += 1;
-                    eprintln!("{}: {e:#}; reconnecting", self.name);
                     self.current = None;
-                    self.wait();
+                    self.fail(&format!("{e:#}"), "reconnecting");
                 }
                 None => {
-                    self.failures += 1;
-                    eprintln!("{}: the stream ended; reconnecting", self.name);
                     self.current = None;
-                    self.wait();
+                    self.fail("the stream ended", "reconnecting");
                 }
             }
         }
@@ -410,6 +495,60 @@ mod tests {
         assert!(s.failures >= 1);
         stop.store(true, Ordering::Relaxed);
         assert!(s.next_frame().is_none());
+    }
+
+    #[test]
+    fn a_url_is_shown_without_its_password() {
+        for (url, shown) in [
+            (
+                "rtsp://admin:s3cret@10.0.0.7:554/stream1",
+                "rtsp://admin:***@10.0.0.7:554/stream1",
+            ),
+            (
+                "rtsp://admin:p@ss@cam/x?a=b@c",
+                "rtsp://admin:***@cam/x?a=b@c",
+            ),
+            ("rtsp://viewer@cam/x", "rtsp://viewer@cam/x"),
+            ("rtsp://10.0.0.7/live@2", "rtsp://10.0.0.7/live@2"),
+            ("v4l2:///dev/video0", "v4l2:///dev/video0"),
+            ("not a url", "not a url"),
+        ] {
+            assert_eq!(redact(url), shown);
+        }
+        let e = open_url("ftp://me:pw@cam/x", None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("me:***@cam") && !e.contains("pw"), "{e}");
+    }
+
+    #[test]
+    fn every_failure_is_counted_and_the_waits_grow() {
+        let stop = Arc::new(AtomicBool::new(false));
+        let counted = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let tries = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (c, s, t) = (counted.clone(), stop.clone(), tries.clone());
+        let mut src = Reconnecting::new(
+            "rtsp://u:pw@cam/x",
+            move || {
+                t.lock().unwrap().push(Instant::now());
+                Err(anyhow!("no camera"))
+            },
+            stop.clone(),
+        )
+        .on_failure(move || {
+            if c.fetch_add(1, Ordering::SeqCst) == 3 {
+                s.store(true, Ordering::SeqCst);
+            }
+        });
+        assert_eq!(src.describe(), "rtsp://u:***@cam/x (reconnects)");
+        assert!(src.next_frame().is_none(), "stop ends it");
+        assert_eq!(counted.load(Ordering::SeqCst), 4);
+        assert_eq!(src.failures, 4);
+        let t = tries.lock().unwrap();
+        let gaps: Vec<Duration> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(gaps[0] >= Duration::from_millis(100), "{gaps:?}");
+        assert!(gaps[2] >= Duration::from_millis(400), "{gaps:?}");
     }
 
     #[test]

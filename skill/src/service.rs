@@ -239,8 +239,12 @@ pub fn run(a: Args) -> Result<()> {
             }),
             Some(SourceConfig::Path(p)) => source::open(p, cfg.fps)?,
             Some(SourceConfig::Url(u)) => {
-                let (u2, fps) = (u.clone(), cfg.fps);
-                Box::new(Reconnecting::new(u.clone(), move || open_url(&u2, fps), stop.clone()))
+                let (u2, fps, h) = (u.clone(), cfg.fps, hub.clone());
+                // Reconnecting never yields the errors: it counts them for the metric.
+                Box::new(
+                    Reconnecting::new(u.clone(), move || open_url(&u2, fps), stop.clone())
+                        .on_failure(move || h.count(|c| c.source_errors += 1)),
+                )
             }
             None => anyhow::bail!(
                 "{}: [source] is missing: give path = \"...\" or url = \"...\"",

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, anyhow, bail};
 use image::RgbImage;
-use std::io::Read;
+use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 
@@ -183,7 +183,8 @@ fn ffmpeg_available() -> bool {
 
 /// Any video ffmpeg reads, decoded by the `ffmpeg` command into raw RGB through a pipe.
 pub(crate) struct Ffmpeg {
-    path: PathBuf,
+    /// What it reads, as messages name it (a file's path; a camera's URL without its password).
+    name: String,
     child: Child,
     out: ChildStdout,
     width: u32,
@@ -191,28 +192,61 @@ pub(crate) struct Ffmpeg {
     fps: f64,
     index: u64,
     done: bool,
+    /// A live source: ffmpeg's last complaint (why the stream ended), read off its stderr.
+    complaint: Option<std::thread::JoinHandle<String>>,
+}
+
+/// The last line ffmpeg wrote on stderr, without the input's name it starts with, and with
+/// `input` shown as `name` elsewhere (so that a camera's password stays out of messages).
+fn complaint(stderr: &str, input: &str, name: &str) -> String {
+    let line = stderr
+        .lines()
+        .map(str::trim)
+        .rfind(|l| !l.is_empty() && !l.starts_with("Last message repeated"))
+        .unwrap_or("");
+    // `[tcp @ 0x55d0c8a3e940] ...`: the component is noise to an operator.
+    let line = match line.split_once("] ") {
+        Some((tag, rest)) if tag.starts_with('[') && tag.contains(" @ ") => rest,
+        _ => line,
+    };
+    let line = line
+        .strip_prefix(input)
+        .map_or(line, |l| l.trim_start_matches(':').trim_start());
+    line.replace(input, name)
 }
 
 impl Ffmpeg {
     fn open(path: &Path) -> Result<Ffmpeg> {
-        Self::open_input(path, &[])
+        Self::start(path.as_os_str(), &path.display().to_string(), &[], false)
     }
 
-    /// `input` is what ffmpeg opens (a file, a URL, a device); `before` are input options
-    /// (`-f v4l2`, `-rtsp_transport tcp`).
-    pub(crate) fn open_input(input: &Path, before: &[&str]) -> Result<Ffmpeg> {
-        let path = input;
+    /// A live stream or device: `input` is what ffmpeg opens (a URL, a device), `name` how
+    /// messages show it, `before` its input options (`-f v4l2`, `-rtsp_transport tcp`, a
+    /// timeout). Errors name the camera and say what to check; when the stream ends, the end
+    /// is an error carrying ffmpeg's reason (a timeout, a refused connection) if it gave one.
+    pub(crate) fn open_live(input: &str, name: &str, before: &[&str]) -> Result<Ffmpeg> {
+        Self::start(std::ffi::OsStr::new(input), name, before, true)
+    }
+
+    fn start(input: &std::ffi::OsStr, name: &str, before: &[&str], live: bool) -> Result<Ffmpeg> {
+        let input_text = input.to_string_lossy();
         let probe = Command::new("ffprobe")
             .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
             .args(["stream=width,height,avg_frame_rate", "-of", "csv=p=0"])
             .args(before)
-            .arg(path)
+            .arg(input)
+            .stdin(Stdio::null())
             .output()
             .map_err(|e| {
-                anyhow!(
-                    "{}: reading this video needs ffmpeg ({e}); install it (apt install ffmpeg) or give an MJPEG .avi or a folder of images",
-                    path.display()
-                )
+                if live {
+                    anyhow!(
+                        "camera {name}: reading it needs ffmpeg ({e}); install it (apt install ffmpeg)"
+                    )
+                } else {
+                    anyhow!(
+                        "{name}: reading this video needs ffmpeg ({e}); install it (apt install ffmpeg) or give an MJPEG .avi or a folder of images"
+                    )
+                }
             })?;
         let text = String::from_utf8_lossy(&probe.stdout);
         let fields: Vec<&str> = text.trim().split(',').collect();
@@ -228,30 +262,57 @@ impl Ffmpeg {
             }
             _ => (None, None, 0.0),
         };
-        let (Some(width), Some(height)) = (width, height) else {
+        // A stream whose size ffprobe could not learn (no frame came) reads as 0x0.
+        let (Some(width), Some(height)) = (width.filter(|&w| w > 0), height.filter(|&h| h > 0))
+        else {
+            let stderr = String::from_utf8_lossy(&probe.stderr);
+            if live {
+                let why = complaint(&stderr, &input_text, name);
+                let why = if why.is_empty() {
+                    // ffprobe gave up on a camera that answered but sent no frame in time.
+                    "it sent no frame".to_string()
+                } else {
+                    why
+                };
+                bail!(
+                    "camera {name}: no video ({why}); check the address, port, stream path and credentials, and that the camera is on"
+                );
+            }
             bail!(
-                "{} is not a video ffmpeg can read ({}); check the file or convert it",
-                path.display(),
-                String::from_utf8_lossy(&probe.stderr).trim()
+                "{name} is not a video ffmpeg can read ({}); check the file or convert it",
+                stderr.trim()
             );
         };
         let mut child = Command::new("ffmpeg")
             .args(["-v", "error"])
             .args(before)
             .arg("-i")
-            .arg(path)
+            .arg(input)
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(if live { Stdio::piped() } else { Stdio::null() })
             .spawn()
-            .with_context(|| format!("starting ffmpeg for {}", path.display()))?;
+            .with_context(|| format!("starting ffmpeg for {name}"))?;
         let out = child
             .stdout
             .take()
             .ok_or_else(|| anyhow!("ffmpeg started without an output pipe"))?;
+        // Drained all along (a full pipe would stall ffmpeg); the last line says why it ended.
+        let complaint = child.stderr.take().map(|err| {
+            let (input, name) = (input_text.to_string(), name.to_string());
+            std::thread::spawn(move || {
+                let mut last = String::new();
+                for line in std::io::BufReader::new(err).lines().map_while(|l| l.ok()) {
+                    if !line.trim().is_empty() {
+                        last = line;
+                    }
+                }
+                complaint(&last, &input, &name)
+            })
+        });
         Ok(Ffmpeg {
-            path: path.to_path_buf(),
+            name: name.to_string(),
             child,
             out,
             width,
@@ -263,7 +324,17 @@ impl Ffmpeg {
             },
             index: 0,
             done: false,
+            complaint,
         })
+    }
+
+    /// After the end of a live stream: ffmpeg's reason, once it has exited.
+    fn reason(&mut self) -> String {
+        let _ = self.child.wait();
+        match self.complaint.take().and_then(|t| t.join().ok()) {
+            Some(c) if !c.is_empty() => format!(" ({c})"),
+            _ => String::new(),
+        }
     }
 }
 
@@ -282,21 +353,34 @@ impl FrameSource for Ffmpeg {
                     self.done = true;
                     return Some(Err(anyhow!(
                         "{}: reading from ffmpeg failed: {e}",
-                        self.path.display()
+                        self.name
                     )));
                 }
             }
         }
         if got == 0 {
             self.done = true;
+            if self.complaint.is_some() {
+                let why = self.reason();
+                return (!why.is_empty())
+                    .then(|| Err(anyhow!("camera {}: the stream ended{why}", self.name)));
+            }
             let _ = self.child.wait();
             return None;
         }
         if got < buf.len() {
             self.done = true;
+            if self.complaint.is_some() {
+                let why = self.reason();
+                return Some(Err(anyhow!(
+                    "camera {}: the stream ended inside frame {}{why}",
+                    self.name,
+                    self.index
+                )));
+            }
             return Some(Err(anyhow!(
                 "{}: the stream ends inside frame {} (truncated); the frames before it are fine",
-                self.path.display(),
+                self.name,
                 self.index
             )));
         }
@@ -318,10 +402,7 @@ impl FrameSource for Ffmpeg {
     fn describe(&self) -> String {
         format!(
             "{} {}x{} at {:.2} frames/s (ffmpeg)",
-            self.path.display(),
-            self.width,
-            self.height,
-            self.fps
+            self.name, self.width, self.height, self.fps
         )
     }
 }
@@ -442,6 +523,29 @@ mod tests {
             .collect();
         assert_eq!(times, [0.0, 0.2, 0.4]);
         std::fs::remove_dir_all(&d).ok();
+    }
+
+    #[test]
+    fn ffmpeg_complaints_are_shortened_to_their_last_line_without_the_password() {
+        let url = "rtsp://admin:pw@cam/s";
+        let err = "[tcp @ 0x5640291e9480] Connection to tcp://cam:554?timeout=0 failed: Connection refused\n\
+                   rtsp://admin:pw@cam/s: Connection refused\n";
+        assert_eq!(
+            complaint(err, url, "rtsp://admin:***@cam/s"),
+            "Connection refused"
+        );
+        let err =
+            "[rtsp @ 0x55d0] CSeq 5 expected, 0 received.\n    Last message repeated 3 times\n";
+        assert_eq!(complaint(err, url, "x"), "CSeq 5 expected, 0 received.");
+        assert_eq!(
+            complaint(
+                "could not open rtsp://admin:pw@cam/s\n",
+                url,
+                "rtsp://admin:***@cam/s"
+            ),
+            "could not open rtsp://admin:***@cam/s"
+        );
+        assert_eq!(complaint("", url, "x"), "");
     }
 
     #[test]
