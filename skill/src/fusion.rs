@@ -198,6 +198,24 @@ impl Fuser {
         })
     }
 
+    /// The source has failed (the camera is down): nothing is seen, so the state is UNAVAILABLE
+    /// at once, without waiting for votes, and what was seen before is forgotten (the machine
+    /// may change while nobody looks). Returns the event when the state was something else.
+    pub fn source_lost(&mut self, timestamp: f64) -> Option<StatusEvent> {
+        self.window.clear();
+        if self.state.execution == Execution::Unavailable {
+            return None;
+        }
+        let previous = self.state.execution;
+        self.state = MachineState::unavailable(timestamp);
+        self.seq += 1;
+        Some(StatusEvent {
+            seq: self.seq,
+            previous,
+            state: self.state.clone(),
+        })
+    }
+
     /// The state that holds the window. UNKNOWN or UNAVAILABLE needs `min_votes_unsure` frames
     /// and `lead` times the weight of any other state; a machine state needs `min_votes` frames
     /// and `lead` times the weight of any other machine state (unsure frames are no evidence
@@ -341,6 +359,27 @@ impl Fuser {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lost_source_is_unavailable_at_once_and_old_votes_do_not_come_back() {
+        let mut f = Fuser::new(FusionConfig::default());
+        let ev: Vec<_> = (0..6)
+            .filter_map(|i| f.push(obs(i, Execution::Active)))
+            .collect();
+        assert_eq!(ev.len(), 1);
+        let lost = f.source_lost(0.9).expect("an event for the outage");
+        assert_eq!((lost.seq, lost.previous), (2, Execution::Active));
+        assert_eq!(lost.state.execution, Execution::Unavailable);
+        assert_eq!(f.source_lost(1.0).map(|e| e.seq), None, "no second event");
+        // After the camera is back, the state is voted again from new frames only.
+        assert!(f.push(obs(7, Execution::Active)).is_none());
+        let back: Vec<_> = (8..12)
+            .filter_map(|i| f.push(obs(i, Execution::Active)))
+            .collect();
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].state.execution, Execution::Active);
+        assert_eq!(back[0].seq, 3);
+    }
 
     fn obs(frame: u64, e: Execution) -> Observation {
         Observation {

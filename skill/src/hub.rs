@@ -129,7 +129,12 @@ pub struct Hub {
     /// Bumped on every update of any kind, for readers that redraw (the status page).
     changed_tx: watch::Sender<u64>,
     sinks: Vec<Arc<dyn StatusSink>>,
+    /// What the running pipeline does when its source fails ([`Hub::source_failed`]).
+    on_source_lost: Mutex<Option<SourceLost>>,
 }
+
+/// A running pipeline's reaction to its source failing.
+type SourceLost = Box<dyn Fn() + Send + Sync>;
 
 impl Hub {
     /// A hub for the cell `cell` reporting to `sinks`.
@@ -150,7 +155,31 @@ impl Hub {
             events_tx,
             changed_tx,
             sinks,
+            on_source_lost: Mutex::new(None),
         })
+    }
+
+    /// The live source has failed (the camera dropped or stopped answering): the running
+    /// pipeline reports UNAVAILABLE at once instead of holding the last state while it waits
+    /// for the camera to come back. Counts the failure.
+    pub fn source_failed(&self) {
+        self.count(|c| c.source_errors += 1);
+        let g = self
+            .on_source_lost
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
+        if let Some(f) = g.as_ref() {
+            f();
+        }
+    }
+
+    /// Sets (or with `None` clears) what [`Hub::source_failed`] does; the pipeline sets it
+    /// while it runs.
+    pub fn set_on_source_lost(&self, f: Option<SourceLost>) {
+        *self
+            .on_source_lost
+            .lock()
+            .unwrap_or_else(|p| p.into_inner()) = f;
     }
 
     fn lock(&self) -> MutexGuard<'_, Inner> {

@@ -18,6 +18,7 @@ use image::RgbImage;
 use machine_state::StatusEvent;
 use siamese_tracker::{Gray, NccConfig, NccTracker, Rect, TrackState, Tracker};
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
@@ -101,6 +102,10 @@ enum Job {
     },
     Unreadable {
         frame: u64,
+        timestamp: f64,
+    },
+    /// The source failed after the frame at `timestamp`.
+    SourceLost {
         timestamp: f64,
     },
 }
@@ -339,6 +344,15 @@ pub fn run(
         jobs: Mutex::new((VecDeque::new(), false)),
         cv: Condvar::new(),
     });
+    // The newest frame's time (f64 bits), for the event of a source failure.
+    let newest = Arc::new(AtomicU64::new(0));
+    {
+        let (queue, newest) = (queue.clone(), newest.clone());
+        hub.set_on_source_lost(Some(Box::new(move || {
+            let timestamp = f64::from_bits(newest.load(Ordering::Relaxed));
+            queue.push(Job::SourceLost { timestamp }, false);
+        })));
+    }
     let read_opts = ReadOptions {
         rectify: Rectify::On,
         // One recognition thread unless configured: the other core tracks and decodes.
@@ -380,6 +394,7 @@ pub fn run(
         };
         frames += 1;
         last_ts = frame.timestamp;
+        newest.store(last_ts.to_bits(), Ordering::Relaxed);
         let t0 = Instant::now();
         // Tracking needs no more than about 960 pixels across: larger frames are binned.
         let bin = (frame.image.width() / 960).max(1);
@@ -487,6 +502,7 @@ pub fn run(
             break;
         }
     }
+    hub.set_on_source_lost(None);
     queue.close();
     let (events, readings) = reader_thread
         .join()
@@ -560,6 +576,13 @@ fn read_loop(
     let mut readings = Vec::new();
     while let Some(job) = queue.pop() {
         let obs = match job {
+            Job::SourceLost { timestamp } => {
+                if let Some(ev) = fuser.source_lost(timestamp) {
+                    hub.publish(ev.clone());
+                    events.push(ev);
+                }
+                continue;
+            }
             Job::Unreadable { frame, timestamp } => Observation::unreadable(frame, timestamp),
             Job::Read {
                 frame,
@@ -652,13 +675,16 @@ mod tests {
             0
         );
         assert_eq!(q.push(read(3), false), 1, "frame 1 was still waiting");
+        // A source failure is a marker too: never dropped, kept in order.
+        assert_eq!(q.push(Job::SourceLost { timestamp: 1.0 }, false), 0);
         q.close();
         let order: Vec<u64> = std::iter::from_fn(|| q.pop())
             .map(|j| match j {
                 Job::Read { frame, .. } | Job::Unreadable { frame, .. } => frame,
+                Job::SourceLost { .. } => u64::MAX,
             })
             .collect();
-        assert_eq!(order, vec![2, 3]);
+        assert_eq!(order, vec![2, 3, u64::MAX]);
     }
 
     #[test]
@@ -723,5 +749,83 @@ mod tests {
             }
         }
         assert!(sharpness(&sharp) > 10.0 * sharpness(&blurred).max(1e-6));
+    }
+}
+
+#[cfg(test)]
+mod outage {
+    use super::*;
+    use crate::source::{self, Frame, FrameSource};
+    use machine_state::Execution;
+    use std::path::PathBuf;
+
+    /// The demo recording from `from` to `to` (frame numbers); then the camera fails (as
+    /// `Reconnecting` reports it through the hub) and nothing more comes.
+    struct Failing {
+        inner: Box<dyn FrameSource>,
+        hub: Arc<Hub>,
+        to: u64,
+    }
+
+    impl FrameSource for Failing {
+        fn next_frame(&mut self) -> Option<Result<Frame>> {
+            let f = self.inner.next_frame()?;
+            if f.as_ref().is_ok_and(|f| f.index > self.to) {
+                self.hub.source_failed();
+                return None;
+            }
+            Some(f)
+        }
+        fn fps(&self) -> Option<f64> {
+            self.inner.fps()
+        }
+        fn len_hint(&self) -> Option<usize> {
+            None
+        }
+        fn describe(&self) -> String {
+            "failing camera".into()
+        }
+    }
+
+    struct Quiet;
+    impl FrameObserver for Quiet {
+        fn frame(&mut self, _: &Frame, _: &FrameResult, _: &Hub) -> Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_failed_camera_turns_a_known_state_unavailable_at_once() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let cfg =
+            crate::config::CellConfig::load(&root.join("examples/cells/demo/cell.toml")).unwrap();
+        let setup = crate::dry_run::cell_setup(&cfg).unwrap();
+        let hub = Hub::new("demo", Vec::new());
+        // 23.3–25.1 s of the recording is OPTIONAL_STOP, read at 8 fps.
+        let mut src = Failing {
+            inner: source::open(&root.join("examples/recordings/demo/recording.avi"), None)
+                .unwrap(),
+            hub: hub.clone(),
+            to: 200,
+        };
+        let opts = Options {
+            read_all: true,
+            ..Options::default()
+        };
+        let summary = run(
+            &mut src,
+            &setup,
+            Reader::bundled().unwrap(),
+            hub.clone(),
+            opts,
+            None,
+            &mut Quiet,
+        )
+        .unwrap();
+        let last = summary.events.last().expect("events");
+        assert_eq!(last.state.execution, Execution::Unavailable, "{last:?}");
+        assert!(last.previous.is_known(), "{last:?}");
+        assert_eq!(hub.snapshot().state.execution, Execution::Unavailable);
+        assert_eq!(hub.snapshot().counters.source_errors, 1);
     }
 }

@@ -240,10 +240,11 @@ pub fn run(a: Args) -> Result<()> {
             Some(SourceConfig::Path(p)) => source::open(p, cfg.fps)?,
             Some(SourceConfig::Url(u)) => {
                 let (u2, fps, h) = (u.clone(), cfg.fps, hub.clone());
-                // Reconnecting never yields the errors: it counts them for the metric.
+                // Reconnecting never yields the errors: each one is counted for the metric and
+                // makes the state UNAVAILABLE until the camera is back and read again.
                 Box::new(
                     Reconnecting::new(u.clone(), move || open_url(&u2, fps), stop.clone())
-                        .on_failure(move || h.count(|c| c.source_errors += 1)),
+                        .on_failure(move || h.source_failed()),
                 )
             }
             None => anyhow::bail!(
