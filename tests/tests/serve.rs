@@ -142,7 +142,7 @@ name = "demo-cell"
 [source]
 path = "frames"
 fps = 8
-pace = false
+pace = true
 [templates]
 machine = "machine.png"
 hmi = "hmi.png"
