@@ -759,8 +759,8 @@ mod outage {
     use machine_state::Execution;
     use std::path::PathBuf;
 
-    /// The demo recording from `from` to `to` (frame numbers); then the camera fails (as
-    /// `Reconnecting` reports it through the hub) and nothing more comes.
+    /// The demo recording up to frame `to`; then the camera fails (as `Reconnecting` reports
+    /// it through the hub) and nothing more comes.
     struct Failing {
         inner: Box<dyn FrameSource>,
         hub: Arc<Hub>,

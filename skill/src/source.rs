@@ -302,13 +302,16 @@ impl Ffmpeg {
         let complaint = child.stderr.take().map(|err| {
             let (input, name) = (input_text.to_string(), name.to_string());
             std::thread::spawn(move || {
-                let mut last = String::new();
+                // The last few lines: `complaint` picks the one that says why (it skips the
+                // blank ones and "Last message repeated").
+                let mut tail = std::collections::VecDeque::with_capacity(8);
                 for line in std::io::BufReader::new(err).lines().map_while(|l| l.ok()) {
-                    if !line.trim().is_empty() {
-                        last = line;
+                    if tail.len() == 8 {
+                        tail.pop_front();
                     }
+                    tail.push_back(line);
                 }
-                complaint(&last, &input, &name)
+                complaint(&Vec::from(tail).join("\n"), &input, &name)
             })
         });
         Ok(Ffmpeg {
