@@ -4,9 +4,17 @@
 //! screen could not be read votes UNAVAILABLE and one that was read but named no clear state
 //! votes UNKNOWN. The fused state changes only when one state holds `lead` times the weight of
 //! any rival in the window and at least `min_votes` of its frames (`min_votes_unsure` for
-//! UNKNOWN and UNAVAILABLE): hysteresis, so that a stray frame or two never moves it. The other fields are voted the same way, each on its own, among the
-//! frames that read it. A [`StatusEvent`] is emitted whenever the execution state, the mode,
-//! the program or the alarms change; feed, spindle and positions are kept up to date in
+//! UNKNOWN and UNAVAILABLE): hysteresis, so that a stray frame or two never moves it. The other
+//! fields are voted the same way, each on its own, among the frames that read it.
+//!
+//! The counts are set for a reader that fills the window in `window_seconds`. A slower reader
+//! (a 1080p camera read three times a second) would stretch that hysteresis in time, holding an
+//! alarm seconds past its end; so the window also drops readings older than `window_seconds`
+//! (keeping at least five), and the vote counts shrink in proportion to the readings the window holds at the measured
+//! reading rate (never below 3 readings for a machine state, 4 for UNKNOWN or UNAVAILABLE).
+//!
+//! A [`StatusEvent`] is emitted whenever the execution state, the mode, the program or the
+//! alarms change; feed, spindle and positions are kept up to date in
 //! [`Fuser::state`] without an event (they change every frame while the machine runs).
 
 use hmi_reader::vocab::ScreenFields;
@@ -14,12 +22,19 @@ use machine_state::{Alarm, Evidence, Execution, MachineFields, MachineState, Sta
 use serde::Deserialize;
 use std::collections::VecDeque;
 
+/// The fewest readings the window keeps however old they are: with fewer, a slow reader's
+/// votes could never outnumber one stray reading.
+const MIN_READINGS: usize = 5;
+
 /// Window and thresholds. Defaults from `tend fusion-tradeoff` (see BENCHMARKS.md).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FusionConfig {
     /// Frames in the voting window.
     pub window: usize,
+    /// Seconds the voting window spans at most: older readings are dropped, and when fewer
+    /// than `window` readings come in this time the vote counts below shrink in proportion.
+    pub window_seconds: f64,
     /// Frames of the window that must vote for a new machine state (it must also hold more
     /// weight than any other state).
     pub min_votes: usize,
@@ -39,6 +54,7 @@ impl Default for FusionConfig {
     fn default() -> Self {
         FusionConfig {
             window: 10,
+            window_seconds: 1.25,
             min_votes: 4,
             min_votes_unsure: 8,
             lead: 1.0,
@@ -55,6 +71,12 @@ impl FusionConfig {
             p.push(format!(
                 "fusion.window = {}: use 1 to 600 frames",
                 self.window
+            ));
+        }
+        if !(self.window_seconds >= 0.1 && self.window_seconds <= 600.0) {
+            p.push(format!(
+                "fusion.window_seconds = {}: use 0.1 to 600 seconds",
+                self.window_seconds
             ));
         }
         for (name, v) in [
@@ -140,6 +162,11 @@ impl Observation {
 pub struct Fuser {
     cfg: FusionConfig,
     window: VecDeque<Observation>,
+    /// Timestamps of the latest `window` readings, for the reading rate (the window itself
+    /// loses readings when the state changes).
+    times: VecDeque<f64>,
+    /// Readings the window holds at the current reading rate (`window` when fast enough).
+    expected: f64,
     state: MachineState,
     seq: u64,
 }
@@ -150,6 +177,8 @@ impl Fuser {
         Fuser {
             cfg,
             window: VecDeque::with_capacity(cfg.window + 1),
+            times: VecDeque::with_capacity(cfg.window + 1),
+            expected: cfg.window as f64,
             state: MachineState::unavailable(0.0),
             seq: 0,
         }
@@ -162,11 +191,23 @@ impl Fuser {
 
     /// Adds a frame; returns an event when the state changed.
     pub fn push(&mut self, obs: Observation) -> Option<StatusEvent> {
+        let newest = obs.timestamp;
+        self.times.push_back(newest);
+        while self.times.len() > self.cfg.window {
+            self.times.pop_front();
+        }
+        self.expected = self.expected_readings();
         self.window.push_back(obs);
-        while self.window.len() > self.cfg.window {
+        let keep = MIN_READINGS.min(self.cfg.window);
+        while self.window.len() > self.cfg.window
+            || (self.window.len() > keep
+                && self
+                    .window
+                    .front()
+                    .is_some_and(|o| newest - o.timestamp > self.cfg.window_seconds))
+        {
             self.window.pop_front();
         }
-        let newest = self.window.back().map_or(0.0, |o| o.timestamp);
         let previous = self.state.clone();
         self.state.timestamp = newest;
         if let Some((e, share)) = self.winner() {
@@ -216,6 +257,47 @@ impl Fuser {
         })
     }
 
+    /// Readings the window holds at the reading rate: `window_seconds` over the median interval
+    /// between the latest readings (robust to a gap while the screen was out of view), at most
+    /// `window` and at least [`MIN_READINGS`]. Until three readings have come, `window`.
+    fn expected_readings(&self) -> f64 {
+        let window = self.cfg.window as f64;
+        let mut gaps: Vec<f64> = self
+            .times
+            .iter()
+            .zip(self.times.iter().skip(1))
+            .map(|(a, b)| b - a)
+            .filter(|g| *g > 0.0)
+            .collect();
+        if gaps.len() < 2 {
+            return window;
+        }
+        gaps.sort_by(f64::total_cmp);
+        let median = gaps[gaps.len() / 2];
+        (self.cfg.window_seconds / median).clamp((MIN_READINGS as f64).min(window), window)
+    }
+
+    /// A vote count of the config scaled to the readings the window holds now: unchanged at
+    /// full rate, in proportion below it, never below `floor` (or the count itself if smaller).
+    fn scaled(&self, count: usize, floor: usize) -> usize {
+        let window = self.cfg.window as f64;
+        if self.expected >= window {
+            return count;
+        }
+        let c = (count as f64 * self.expected / window - 1e-9).ceil() as usize;
+        c.max(count.min(floor))
+    }
+
+    /// Whether the window holds as many readings as it can at this rate.
+    fn window_full(&self) -> bool {
+        let full = if self.expected >= self.cfg.window as f64 {
+            self.cfg.window
+        } else {
+            (self.expected.floor() as usize).max(1)
+        };
+        self.window.len() >= full
+    }
+
     /// The state that holds the window. UNKNOWN or UNAVAILABLE needs `min_votes_unsure` frames
     /// and `lead` times the weight of any other state; a machine state needs `min_votes` frames
     /// and `lead` times the weight of any other machine state (unsure frames are no evidence
@@ -236,15 +318,17 @@ impl Fuser {
         tally.sort_by(|a, b| b.1.total_cmp(&a.1));
         // A full window in which the current state is rarely read: a rival needs fewer frames,
         // `min_votes_absent` plus one for each frame of the current state.
-        let need = if self.window.len() == self.cfg.window {
+        let min_votes = self.scaled(self.cfg.min_votes, 3);
+        let need = if self.window_full() {
             let current = tally
                 .iter()
                 .find(|t| t.0 == self.state.execution)
                 .map_or(0, |t| t.2);
-            self.cfg.min_votes.min(self.cfg.min_votes_absent + current)
+            min_votes.min(self.scaled(self.cfg.min_votes_absent, 3) + current)
         } else {
-            self.cfg.min_votes
+            min_votes
         };
+        let min_votes_unsure = self.scaled(self.cfg.min_votes_unsure, 4);
         let leads = |i: usize, among: &dyn Fn(Execution) -> bool| {
             let (e, w, _) = tally[i];
             tally
@@ -255,7 +339,7 @@ impl Fuser {
             let ok = if e.is_known() {
                 n >= need && leads(i, &|x| x.is_known())
             } else {
-                n >= self.cfg.min_votes_unsure && leads(i, &|_| true)
+                n >= min_votes_unsure && leads(i, &|_| true)
             };
             if ok {
                 return Some((e, w / total));
@@ -289,7 +373,8 @@ impl Fuser {
             .collect();
         // A value needs a majority of the readable frames of the window, and `min_votes` of
         // them.
-        let need = |n: usize| n * 2 > readable.len() && n >= self.cfg.min_votes;
+        let min_votes = self.scaled(self.cfg.min_votes, 3);
+        let need = |n: usize| n * 2 > readable.len() && n >= min_votes;
         fn vote<T: PartialEq + Clone>(
             values: impl Iterator<Item = Option<T>>,
             weights: &[f32],
@@ -520,17 +605,62 @@ mod tests {
     }
 
     #[test]
+    fn a_slow_reader_does_not_stretch_the_hysteresis_in_time() {
+        use Execution::*;
+        // Three readings a second, as a 1080p camera gets: the window keeps five.
+        let at = |i: u64, e: Execution| Observation {
+            timestamp: i as f64 / 3.0,
+            ..obs(i, e)
+        };
+        let mut f = Fuser::new(FusionConfig::default());
+        let mut ev: Vec<StatusEvent> = (0..9).filter_map(|i| f.push(at(i, Alarm))).collect();
+        assert_eq!(ev.len(), 1);
+        assert_eq!(f.state().execution, Alarm);
+        // One stray reading does not move the state.
+        assert!(f.push(at(9, Ready)).is_none());
+        for i in 10..15 {
+            assert!(f.push(at(i, Alarm)).is_none());
+        }
+        // The alarm is cleared and the screen reads READY: the change is found on the third
+        // reading (0.67 s after the first), where the counts for ten a second would have needed
+        // six readings (two seconds) to outweigh the alarm readings in the window.
+        ev.clear();
+        for i in 15..18 {
+            ev.extend(f.push(at(i, Ready)));
+        }
+        assert_eq!(ev.len(), 1, "{ev:?}");
+        assert_eq!(ev[0].state.execution, Ready);
+        assert_eq!(ev[0].state.evidence.frames, vec![15, 16, 17]);
+        // An unreadable screen becomes UNAVAILABLE after four readings (1 s), not eight.
+        let mut ev = Vec::new();
+        for i in 18..22 {
+            ev.extend(f.push(Observation::unreadable(i, i as f64 / 3.0)));
+        }
+        assert_eq!(ev.len(), 1, "{ev:?}");
+        assert_eq!(ev[0].state.evidence.frames, vec![18, 19, 20, 21]);
+        // Back after ten seconds out of view: the old readings still in the window are
+        // unreadable ones, so READY needs its three readings again.
+        assert!(f.push(at(52, Ready)).is_none());
+        assert!(f.push(at(53, Ready)).is_none());
+        assert_eq!(
+            f.push(at(54, Ready)).map(|e| e.state.execution),
+            Some(Ready)
+        );
+    }
+
+    #[test]
     fn config_problems_are_reported_together() {
         assert!(FusionConfig::default().problems().is_empty());
         let p = FusionConfig {
             window: 3,
+            window_seconds: 0.0,
             min_votes: 0,
             min_votes_unsure: 9,
             lead: 0.5,
             min_votes_absent: 0,
         }
         .problems();
-        assert_eq!(p.len(), 4, "{p:?}");
+        assert_eq!(p.len(), 5, "{p:?}");
         assert!(p.iter().any(|s| s.contains("min_votes_unsure = 9")));
     }
 }

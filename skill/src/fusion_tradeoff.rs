@@ -170,6 +170,8 @@ pub fn run(a: Args) -> Result<()> {
             let min_votes_unsure = (window * 4).div_ceil(5);
             let cfg = FusionConfig {
                 window,
+                // The default's span per frame of window: 1.25 s for 10 frames.
+                window_seconds: window as f64 * 0.125,
                 min_votes,
                 min_votes_unsure,
                 lead,
