@@ -155,17 +155,22 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
                     }
                 }
             }
+            // Text is the rare extreme: light text when the brightest pixels lie farther above
+            // the median than the darkest lie below it. (The mean against the median, which
+            // this replaced, was pulled down by a dark bezel or panel edge beside light text.)
             let n: u64 = hist.iter().sum();
-            let (mut acc, mut median, mut sum) = (0u64, None, 0u64);
-            for (v, &c) in hist.iter().enumerate() {
-                acc += c;
-                sum += v as u64 * c;
-                if median.is_none() && acc * 2 >= n {
-                    median = Some(v);
-                }
-            }
-            let mean = sum as f64 / n.max(1) as f64;
-            light[ty * tw + tx] = mean > median.unwrap_or(0) as f64;
+            let at = |share: f64| {
+                let want = (share * n as f64).ceil().max(1.0) as u64;
+                let mut acc = 0u64;
+                hist.iter()
+                    .position(|&c| {
+                        acc += c;
+                        acc >= want
+                    })
+                    .unwrap_or(255) as i64
+            };
+            let (lo, median, hi) = (at(0.005), at(0.5), at(0.995));
+            light[ty * tw + tx] = hi - median > median - lo;
         }
     }
     let mut out = GrayImage::new(w as u32, h as u32);

@@ -69,6 +69,8 @@ pub struct NccTracker {
     drift_frames: u32,
     state: TrackState,
     score: f32,
+    /// Correlation of the box with the set-up template (the drift check's measure).
+    likeness: f32,
     initialised: bool,
 }
 
@@ -87,6 +89,7 @@ impl NccTracker {
             drift_frames: 0,
             state: TrackState::Lost,
             score: 0.0,
+            likeness: 0.0,
             initialised: false,
         }
     }
@@ -130,6 +133,13 @@ impl NccTracker {
         t
     }
 
+    /// How much the box looks like the set-up template (normalised correlation, -1..1; 1 right
+    /// after `init` or a re-detection): low while a wrong place is tracked steadily, which the
+    /// tracker's own score (against its updated template) does not show.
+    pub fn likeness(&self) -> f32 {
+        self.likeness
+    }
+
     /// The current box and score without a new frame.
     pub fn last(&self) -> Track {
         Track {
@@ -151,6 +161,7 @@ impl Tracker for NccTracker {
         self.bad_frames = 0;
         self.state = TrackState::Tracking;
         self.score = 1.0;
+        self.likeness = 1.0;
         self.initialised = true;
     }
 
@@ -188,6 +199,7 @@ impl Tracker for NccTracker {
                     .zip(&self.first)
                     .map(|(p, q)| p * q)
                     .sum();
+                self.likeness = c0;
                 if c0 < self.cfg.drift_threshold && visible > 0.9 {
                     self.drift_frames += 1;
                     if self.drift_frames >= self.cfg.lost_after {
@@ -291,6 +303,7 @@ impl Tracker for NccTracker {
         }
         self.rect = b;
         self.score = c;
+        self.likeness = c;
         self.state = TrackState::Tracking;
         self.bad_frames = 0;
         self.drift_frames = 0;

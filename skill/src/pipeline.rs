@@ -62,6 +62,9 @@ pub struct FrameReading {
     /// Why it is UNKNOWN, when it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unknown_because: Option<String>,
+    /// The frame region that was read (the tracked screen box with its margin), `[x, y, w,
+    /// h]` in frame pixels: a line missing from `lines` may simply lie outside it.
+    pub region: [f32; 4],
     /// The lines read, in frame pixels.
     pub lines: Vec<LineSeen>,
 }
@@ -247,7 +250,19 @@ pub struct Trackers {
     hmi: NccTracker,
     phase: Phase,
     since_search: u32,
+    /// Frames since the tracked screen was last checked against a whole-frame search.
+    since_check: u32,
 }
+
+/// A tracked screen that looks less than this like its set-up template is checked against a
+/// whole-frame search every [`RECHECK_EVERY`] frames: a re-detection that locked onto a part
+/// of the screen (a panel looks like the whole at a smaller size) or a neighbour is otherwise
+/// tracked steadily, and the reader reads the wrong region for seconds.
+const RECHECK_BELOW: f32 = 0.85;
+/// Frames between such checks (a search costs about ten tracking steps).
+const RECHECK_EVERY: u32 = 10;
+/// How much more like the template the searched place must look to replace the tracked one.
+const RECHECK_MARGIN: f32 = 0.08;
 
 impl Trackers {
     /// Trackers that know the templates; they start in SEARCH.
@@ -268,6 +283,7 @@ impl Trackers {
             hmi,
             phase: Phase::Search,
             since_search: u32::MAX,
+            since_check: 0,
         }
     }
 
@@ -309,6 +325,20 @@ impl Trackers {
                 if h.is_none() && m.is_some() && self.since_search >= 4 {
                     self.since_search = 0;
                     h = self.hmi.redetect(g);
+                }
+                self.since_check = self.since_check.saturating_add(1);
+                if h.is_some()
+                    && self.hmi.likeness() < RECHECK_BELOW
+                    && self.since_check >= RECHECK_EVERY
+                {
+                    self.since_check = 0;
+                    let mut probe = self.hmi.clone();
+                    if let Some(t) = probe.redetect(g)
+                        && t.score > self.hmi.likeness() + RECHECK_MARGIN
+                    {
+                        self.hmi = probe;
+                        h = Some(t);
+                    }
                 }
                 if m.is_none() && h.is_some() && self.since_search >= 8 {
                     self.since_search = 0;
@@ -620,6 +650,12 @@ fn read_loop(
                                 execution: reading.fields.execution,
                                 confidence: reading.fields.confidence,
                                 unknown_because: reading.fields.unknown_because.clone(),
+                                region: [
+                                    offset.0,
+                                    offset.1,
+                                    crop.width() as f32 * scale,
+                                    crop.height() as f32 * scale,
+                                ],
                                 lines: lines.clone(),
                             });
                         }
