@@ -326,4 +326,27 @@ mod tests {
             "the background beside it is not"
         );
     }
+
+    #[test]
+    fn light_text_beside_a_darker_bezel_keeps_its_polarity() {
+        // A camera frame: a near-black bezel (12) on the left third, a dark screen (27) with a
+        // short light word (strokes of 140) near the bezel. The bezel pulls the neighbourhood's
+        // mean below its median; the word must still be marked as light ink, stroke by stroke.
+        let img = GrayImage::from_fn(120, 60, |x, y| {
+            let v = if x < 40 {
+                12
+            } else if (24..36).contains(&y) && (46..70).contains(&x) && x % 4 < 2 {
+                140
+            } else {
+                27
+            };
+            Luma([v])
+        });
+        let m = local_contrast_mask(&img, 33, 18);
+        for x in (46..70).filter(|x| x % 4 < 2) {
+            assert_eq!(m.get_pixel(x, 30).0[0], 255, "stroke at x = {x}");
+        }
+        // The screen between the strokes is not ink.
+        assert_eq!(m.get_pixel(50, 30).0[0], 0);
+    }
 }
