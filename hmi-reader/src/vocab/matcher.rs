@@ -573,7 +573,14 @@ fn phrases(
                 continue;
             }
             let got = toks[s..s + k].join(" ");
-            let sim = similarity(got.trim_end_matches(':'), want.trim_end_matches(':'));
+            let (got, want) = (got.trim_end_matches(':'), want.trim_end_matches(':'));
+            // Where a state word is expected (the tolerant passes), a three-letter reading may
+            // be a four-letter word that lost a letter at 9 px (`DLE` for `IDLE`).
+            let sim = if states_only && got.chars().count() == 3 && want.chars().count() == 4 {
+                strsim::normalized_levenshtein(got, want)
+            } else {
+                similarity(got, want)
+            };
             if sim >= min_sim && best.is_none_or(|(_, b)| sim > b) {
                 best = Some((s, sim));
             }

@@ -237,6 +237,14 @@ fn regions_say_what_a_line_is() {
     assert_eq!(f.execution, Execution::FeedHold, "{f:?}");
     let f = on_screen("haas", &[("FEED H0LO", 0.02, 0.3)]);
     assert_eq!(f.execution, Execution::Unknown);
+    // A four-letter state word that lost a letter (`IDLE` at 9 px) on the mode line only.
+    let f = on_screen("haas", &[("DLE", 0.02, 0.95)]);
+    assert_eq!(f.execution, Execution::Ready, "{f:?}");
+    let f = on_screen("haas", &[("DLE", 0.02, 0.3)]);
+    assert_eq!(f.execution, Execution::Unknown);
+    // Two letters off is not a word.
+    let f = on_screen("haas", &[("OLE", 0.02, 0.95)]);
+    assert_eq!(f.execution, Execution::Unknown, "{f:?}");
     // On the alarm line (a screen box a little off puts the status line there), a badly
     // misread state word is not an alarm message.
     for misread in ["TEED HO0", "MEEDHOLD", "rCED rOD"] {
