@@ -10,8 +10,10 @@
 #![warn(missing_docs)]
 
 pub mod ncc;
+pub mod siamrpn;
 
 pub use ncc::{NccConfig, NccTracker};
+pub use siamrpn::{SiamRpnConfig, SiamRpnModel, SiamRpnTracker};
 
 /// An axis-aligned box in frame pixels (top-left origin).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,6 +113,11 @@ pub trait Tracker: Send {
     fn redetect(&mut self, frame: &Gray) -> Option<Track>;
     /// The state after the last call.
     fn state(&self) -> TrackState;
+    /// How much the current box looks like the target as it was set up (1 right after `init`
+    /// or a re-detection): low while a wrong place is followed steadily.
+    fn likeness(&self) -> f32;
+    /// A copy, to try a re-detection without giving up the current track.
+    fn boxed_clone(&self) -> Box<dyn Tracker>;
 }
 
 /// A gray image with values in 0..=1, row-major.

@@ -133,13 +133,6 @@ impl NccTracker {
         t
     }
 
-    /// How much the box looks like the set-up template (normalised correlation, -1..1; 1 right
-    /// after `init` or a re-detection): low while a wrong place is tracked steadily, which the
-    /// tracker's own score (against its updated template) does not show.
-    pub fn likeness(&self) -> f32 {
-        self.likeness
-    }
-
     /// The current box and score without a new frame.
     pub fn last(&self) -> Track {
         Track {
@@ -314,6 +307,16 @@ impl Tracker for NccTracker {
 
     fn state(&self) -> TrackState {
         self.state
+    }
+
+    /// The correlation of the box with the set-up template (-1..1): low while a wrong place
+    /// is tracked steadily, which the score against the updated template does not show.
+    fn likeness(&self) -> f32 {
+        self.likeness
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Tracker> {
+        Box::new(self.clone())
     }
 }
 
