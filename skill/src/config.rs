@@ -33,6 +33,7 @@
 //! `[[webhook]]` configure the service and the other sinks.
 
 use crate::fusion::FusionConfig;
+use crate::track::TrackerKind;
 use anyhow::{Result, anyhow};
 use robot_adapters::DobotConfig;
 use serde::Deserialize;
@@ -132,10 +133,26 @@ pub struct CellConfig {
     pub reader: ReaderConfig,
     /// Fusion.
     pub fusion: FusionConfig,
+    /// Which tracker follows the machine and the screen.
+    pub tracker: TrackerConfig,
     /// The Dobot sink, when configured.
     pub dobot: Option<DobotConfig>,
     /// The whole file, for the tables other modules read (`[vocabulary]`, `[serve]`, sinks).
     pub table: toml::Table,
+}
+
+/// `[tracker]`: which tracker follows each target.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    /// The machine's: `ncc` (normalised correlation, the default) or `siamrpn` (the Siamese
+    /// RPN).
+    pub machine: TrackerKind,
+    /// The screen's.
+    pub hmi: TrackerKind,
+    /// A folder with other SiamRPN graphs and card (relative to the config file); the bundled
+    /// model when absent.
+    pub model: Option<PathBuf>,
 }
 
 const KNOWN: &[&str] = &[
@@ -144,6 +161,7 @@ const KNOWN: &[&str] = &[
     "templates",
     "reader",
     "fusion",
+    "tracker",
     "vocabulary",
     "dobot",
     "serve",
@@ -280,6 +298,20 @@ impl CellConfig {
             errors.push(format!("[reader] controller: {e:#}"));
         }
         let fusion: FusionConfig = section(&table, "fusion", &mut errors).unwrap_or_default();
+        let mut tracker: TrackerConfig =
+            section(&table, "tracker", &mut errors).unwrap_or_default();
+        if let Some(m) = &tracker.model {
+            let m = dir.join(m);
+            if !m.join("siamrpn.json").is_file() {
+                errors.push(format!(
+                    "[tracker] model: {} holds no siamrpn.json; give the folder of an exported \
+                     SiamRPN model (siamese-tracker/train/export.py) or leave it out for the \
+                     bundled one",
+                    m.display()
+                ));
+            }
+            tracker.model = Some(m);
+        }
         for p in fusion.problems() {
             errors.push(format!("[fusion] {p}"));
         }
@@ -307,6 +339,7 @@ impl CellConfig {
             hmi_template,
             reader,
             fusion,
+            tracker,
             dobot,
             table,
         })
@@ -375,6 +408,30 @@ window = 0
             "enlarge = 0.5: use a factor from 1 (never enlarge) to 4",
         ] {
             assert!(e.contains(needle), "{needle:?} missing from:\n{e}");
+        }
+    }
+
+    #[test]
+    fn tracker_choice_is_checked() {
+        let path = Path::new("/tmp/tend-no-such-dir/cell.toml");
+        let e = CellConfig::parse("[tracker]\nhmi = \"kcf\"\n", path)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("kcf") && e.contains("ncc"), "{e}");
+        let e = CellConfig::parse("[tracker]\nhmi = \"siamrpn\"\nmodel = \"nope\"\n", path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/tmp/tend-no-such-dir/nope holds no siamrpn.json"),
+            "{e}"
+        );
+        let c = CellConfig::parse(
+            "[tracker]\nmachine = \"siamrpn\"\nhmi = \"siamrpn\"\n",
+            path,
+        );
+        // Only the missing templates and source remain wrong; the tracker table is good.
+        if let Err(e) = c {
+            assert!(!e.to_string().contains("[tracker]"), "{e}");
         }
     }
 

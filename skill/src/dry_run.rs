@@ -70,6 +70,7 @@ pub fn cell_setup(cfg: &CellConfig) -> Result<CellSetup> {
         vocabularies: crate::vocab::load(&cfg.reader.controller, user)?,
         reader: cfg.reader.clone(),
         fusion: cfg.fusion,
+        tracker: cfg.tracker.clone(),
     })
 }
 

@@ -16,7 +16,7 @@ use hmi_reader::vocab::Vocabulary;
 use hmi_reader::{ReadOptions, Reader, Rectify};
 use image::RgbImage;
 use machine_state::StatusEvent;
-use siamese_tracker::{Gray, NccConfig, NccTracker, Rect, TrackState, Tracker};
+use siamese_tracker::{Gray, NccConfig, Rect, TrackState, Tracker};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -34,6 +34,8 @@ pub struct CellSetup {
     pub reader: crate::config::ReaderConfig,
     /// Fusion.
     pub fusion: FusionConfig,
+    /// The tracker.
+    pub tracker: crate::config::TrackerConfig,
 }
 
 /// How to run.
@@ -246,8 +248,8 @@ fn to_box(t: &siamese_tracker::Track) -> TrackBox {
 
 /// The two trackers and the search/track state machine.
 pub struct Trackers {
-    machine: NccTracker,
-    hmi: NccTracker,
+    machine: Box<dyn Tracker>,
+    hmi: Box<dyn Tracker>,
     phase: Phase,
     since_search: u32,
     /// Frames since the tracked screen was last checked against a whole-frame search.
@@ -266,25 +268,34 @@ const RECHECK_MARGIN: f32 = 0.08;
 
 impl Trackers {
     /// Trackers that know the templates; they start in SEARCH.
-    pub fn new(machine_template: &RgbImage, hmi_template: &RgbImage) -> Self {
-        let mut machine = NccTracker::new(NccConfig::default());
-        let mut hmi = NccTracker::new(NccConfig {
-            // The screen's content changes with the state; its frame and layout do not.
-            update_rate: 0.04,
-            ..NccConfig::default()
-        });
+    pub fn new(
+        machine_template: &RgbImage,
+        hmi_template: &RgbImage,
+        choice: &crate::config::TrackerConfig,
+    ) -> Result<Self> {
+        let model = choice.model.as_deref();
+        let mut machine = crate::track::make_tracker(choice.machine, model, NccConfig::default())?;
+        let mut hmi = crate::track::make_tracker(
+            choice.hmi,
+            model,
+            NccConfig {
+                // The screen's content changes with the state; its frame and layout do not.
+                update_rate: 0.04,
+                ..NccConfig::default()
+            },
+        )?;
         for (t, img) in [(&mut machine, machine_template), (&mut hmi, hmi_template)] {
             let g = gray_of(img);
             t.init(&g, Rect::new(0.0, 0.0, g.width as f32, g.height as f32));
         }
         // Nothing is tracked until the first search finds it.
-        Trackers {
+        Ok(Trackers {
             machine,
             hmi,
             phase: Phase::Search,
             since_search: u32::MAX,
             since_check: 0,
-        }
+        })
     }
 
     /// One frame: (machine, hmi) when tracked.
@@ -332,7 +343,7 @@ impl Trackers {
                     && self.since_check >= RECHECK_EVERY
                 {
                     self.since_check = 0;
-                    let mut probe = self.hmi.clone();
+                    let mut probe = self.hmi.boxed_clone();
                     if let Some(t) = probe.redetect(g)
                         && t.score > self.hmi.likeness() + RECHECK_MARGIN
                     {
@@ -408,7 +419,7 @@ pub fn run(
             })
             .context("starting the reader thread")?
     };
-    let mut trackers = Trackers::new(&cell.machine_template, &cell.hmi_template);
+    let mut trackers = Trackers::new(&cell.machine_template, &cell.hmi_template, &cell.tracker)?;
     let mut frames = 0u64;
     let mut last_ts = 0.0;
     let mut last_hub_frame = f64::NEG_INFINITY;

@@ -2,7 +2,10 @@
 
 use crate::source;
 use anyhow::{Context, Result, bail};
-use siamese_tracker::{Gray, NccConfig, NccTracker, Rect, TrackState, Tracker};
+use siamese_tracker::{
+    Gray, NccConfig, NccTracker, Rect, SiamRpnConfig, SiamRpnModel, SiamRpnTracker, TrackState,
+    Tracker,
+};
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -22,6 +25,42 @@ pub struct Args {
     /// Frame rate of an image folder.
     #[arg(long)]
     pub fps: Option<f64>,
+    /// Which tracker: `ncc` (normalised correlation) or `siamrpn` (the Siamese RPN).
+    #[arg(long, default_value = "ncc")]
+    pub tracker: TrackerKind,
+    /// A folder with other SiamRPN graphs and card (default: the bundled model).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+}
+
+/// The trackers `tend track` and the pipeline can run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackerKind {
+    /// Normalised cross-correlation with re-detection.
+    #[default]
+    Ncc,
+    /// The Siamese RPN (seed 002 §3.1) with re-detection.
+    Siamrpn,
+}
+
+/// A tracker of `kind`; `model` replaces the bundled SiamRPN graphs.
+pub fn make_tracker(
+    kind: TrackerKind,
+    model: Option<&std::path::Path>,
+    ncc: NccConfig,
+) -> Result<Box<dyn Tracker>> {
+    Ok(match kind {
+        TrackerKind::Ncc => Box::new(NccTracker::new(ncc)),
+        TrackerKind::Siamrpn => {
+            let m = match model {
+                Some(dir) => SiamRpnModel::load_dir(dir)
+                    .with_context(|| format!("--model {}", dir.display()))?,
+                None => SiamRpnModel::bundled()?,
+            };
+            Box::new(SiamRpnTracker::new(m, SiamRpnConfig::default(), ncc))
+        }
+    })
 }
 
 /// Parses `x,y,w,h`; `what` names the option in errors.
@@ -55,7 +94,7 @@ pub fn run(a: Args) -> Result<()> {
         )),
         None => Box::new(std::io::BufWriter::new(std::io::stdout())),
     };
-    let mut tracker = NccTracker::new(NccConfig::default());
+    let mut tracker = make_tracker(a.tracker, a.model.as_deref(), NccConfig::default())?;
     let mut n = 0usize;
     let mut busy = 0f64;
     while let Some(frame) = src.next_frame() {

@@ -70,6 +70,12 @@ fn parse(line: &str) -> [f64; 5] {
     [v[0], v[1], v[2], v[3], v[4]]
 }
 
+/// The bundled SiamRPN on frames 200-259 of the bundled recording: measured IoU 0.87 to 0.96
+/// (median 0.92) on every frame, the red emergency screen at the end included.
+const SIAMRPN_GOOD_IOU: f64 = 0.75;
+/// Percent of the frames above it.
+const SIAMRPN_GOOD_SHARE: usize = 100;
+
 #[test]
 fn locate_and_track_the_screen_on_the_bundled_recording() {
     let dir = std::env::temp_dir().join(format!("tend-track-{}", std::process::id()));
@@ -117,6 +123,30 @@ fn locate_and_track_the_screen_on_the_bundled_recording() {
     let mut sorted = ious.clone();
     sorted.sort_by(f64::total_cmp);
     assert!(sorted[sorted.len() / 2] > 0.8, "median IoU: {ious:?}");
+    // The Siamese RPN from the same box: the screen all the way, through the red emergency
+    // screen too (its template is never updated and its features are not the raw pixels).
+    let out = tend_ok(
+        Command::new(env!("CARGO_BIN_EXE_tend"))
+            .arg("track")
+            .arg("--frames")
+            .arg(&dir)
+            .args(["--fps", "8", "--tracker", "siamrpn", "--init"])
+            .arg(format!("{},{},{},{}", t0[0], t0[1], t0[2], t0[3])),
+    );
+    let lines: Vec<[f64; 5]> = out.lines().map(parse).collect();
+    assert_eq!(lines.len(), 60);
+    let ious: Vec<f64> = lines
+        .iter()
+        .enumerate()
+        .filter_map(|(i, l)| truth[200 + i].map(|t| iou([l[0], l[1], l[2], l[3]], t)))
+        .collect();
+    eprintln!("siamrpn IoU: {ious:?}");
+    let good = ious.iter().filter(|v| **v > SIAMRPN_GOOD_IOU).count();
+    assert!(
+        good * 100 >= ious.len() * SIAMRPN_GOOD_SHARE,
+        "siamrpn: {good} of {}: {ious:?}",
+        ious.len()
+    );
     // A frame without the screen: nothing found, a non-zero exit.
     let blank = dir.join("blank.png");
     image::RgbImage::from_pixel(320, 240, image::Rgb([90, 90, 90]))
