@@ -59,7 +59,7 @@ pub struct Card {
 /// pysot's post-processing hyper-parameters. The bundled model runs pysot's defaults: the
 /// tuning on the validation recordings (its card) moved only `lr`, to 0.55, for a gain within
 /// the spread between checkpoints.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hyper {
     /// Scale and ratio change penalty.
     pub penalty_k: f32,
@@ -315,8 +315,8 @@ fn crop(frame: &Gray, cx: f32, cy: f32, side: f32, out: usize, mean: f32) -> Vec
 /// Thresholds of the state and the re-detection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SiamRpnConfig {
-    /// Post-processing; `None` is pysot's defaults.
-    pub hyper: Option<Hyper>,
+    /// Post-processing (default: pysot's).
+    pub hyper: Hyper,
     /// Score at and above which the state is Tracking.
     pub track_threshold: f32,
     /// Score below which a frame counts towards Lost (between the two: Uncertain).
@@ -330,7 +330,7 @@ pub struct SiamRpnConfig {
 impl Default for SiamRpnConfig {
     fn default() -> Self {
         SiamRpnConfig {
-            hyper: None,
+            hyper: Hyper::default(),
             track_threshold: 0.6,
             lost_threshold: 0.3,
             lost_after: 2,
@@ -344,7 +344,6 @@ impl Default for SiamRpnConfig {
 pub struct SiamRpnTracker {
     model: Arc<SiamRpnModel>,
     cfg: SiamRpnConfig,
-    hyper: Hyper,
     zf: Option<Tensor>,
     /// Proposes places for re-detection with its set-up template.
     finder: NccTracker,
@@ -379,11 +378,9 @@ impl SiamRpnTracker {
     /// A tracker running `model`; the re-detection proposals come from a correlation tracker
     /// configured by `finder`.
     pub fn new(model: Arc<SiamRpnModel>, cfg: SiamRpnConfig, finder: NccConfig) -> Self {
-        let hyper = cfg.hyper.unwrap_or_default();
         SiamRpnTracker {
             model,
             cfg,
-            hyper,
             zf: None,
             finder: NccTracker::new(finder),
             cx: 0.0,
@@ -427,7 +424,7 @@ impl SiamRpnTracker {
         let change = |r: f32| r.max(1.0 / r);
         let target_sz = sz(self.w * scale_z, self.h * scale_z);
         let target_ratio = self.w / self.h;
-        let hy = self.hyper;
+        let hy = self.cfg.hyper;
         let mut best = (f32::MIN, 0usize, 0f32);
         for (i, (&s, b)) in scores.iter().zip(&boxes).enumerate() {
             let s_c = change(sz(b[2], b[3]) / target_sz);

@@ -70,6 +70,27 @@ fn parse(line: &str) -> [f64; 5] {
     [v[0], v[1], v[2], v[3], v[4]]
 }
 
+/// `tend track --tracker KIND` over the 60 frames in `dir` (200-259) from the true box at frame
+/// 200: the IoU of each frame's box with the truth.
+fn track_ious(dir: &Path, truth: &[Option<[f64; 4]>], kind: &str) -> Vec<f64> {
+    let t0 = truth[200].unwrap();
+    let out = tend_ok(
+        Command::new(env!("CARGO_BIN_EXE_tend"))
+            .arg("track")
+            .arg("--frames")
+            .arg(dir)
+            .args(["--fps", "8", "--tracker", kind, "--init"])
+            .arg(format!("{},{},{},{}", t0[0], t0[1], t0[2], t0[3])),
+    );
+    let lines: Vec<[f64; 5]> = out.lines().map(parse).collect();
+    assert_eq!(lines.len(), 60, "{kind}");
+    lines
+        .iter()
+        .enumerate()
+        .filter_map(|(i, l)| truth[200 + i].map(|t| iou([l[0], l[1], l[2], l[3]], t)))
+        .collect()
+}
+
 /// The bundled SiamRPN on frames 200-259 of the bundled recording: measured IoU 0.87 to 0.96
 /// (median 0.92) on every frame, the red emergency screen at the end included.
 const SIAMRPN_GOOD_IOU: f64 = 0.75;
@@ -95,22 +116,7 @@ fn locate_and_track_the_screen_on_the_bundled_recording() {
     let t = truth[240].unwrap();
     assert!(iou([b[0], b[1], b[2], b[3]], t) > 0.7, "{b:?} vs {t:?}");
     // Followed from the true box at frame 200 through the next 59 frames (the arm moves).
-    let t0 = truth[200].unwrap();
-    let out = tend_ok(
-        Command::new(env!("CARGO_BIN_EXE_tend"))
-            .arg("track")
-            .arg("--frames")
-            .arg(&dir)
-            .args(["--fps", "8", "--init"])
-            .arg(format!("{},{},{},{}", t0[0], t0[1], t0[2], t0[3])),
-    );
-    let lines: Vec<[f64; 5]> = out.lines().map(parse).collect();
-    assert_eq!(lines.len(), 60);
-    let ious: Vec<f64> = lines
-        .iter()
-        .enumerate()
-        .filter_map(|(i, l)| truth[200 + i].map(|t| iou([l[0], l[1], l[2], l[3]], t)))
-        .collect();
+    let ious = track_ious(&dir, &truth, "ncc");
     // Measured: 58 of 60 frames above 0.7; the last two, when the screen turns red for an
     // emergency stop, lose it (the correlation tracker's known weakness: a screen whose
     // content changes wholesale).
@@ -125,21 +131,7 @@ fn locate_and_track_the_screen_on_the_bundled_recording() {
     assert!(sorted[sorted.len() / 2] > 0.8, "median IoU: {ious:?}");
     // The Siamese RPN from the same box: the screen all the way, through the red emergency
     // screen too (its template is never updated and its features are not the raw pixels).
-    let out = tend_ok(
-        Command::new(env!("CARGO_BIN_EXE_tend"))
-            .arg("track")
-            .arg("--frames")
-            .arg(&dir)
-            .args(["--fps", "8", "--tracker", "siamrpn", "--init"])
-            .arg(format!("{},{},{},{}", t0[0], t0[1], t0[2], t0[3])),
-    );
-    let lines: Vec<[f64; 5]> = out.lines().map(parse).collect();
-    assert_eq!(lines.len(), 60);
-    let ious: Vec<f64> = lines
-        .iter()
-        .enumerate()
-        .filter_map(|(i, l)| truth[200 + i].map(|t| iou([l[0], l[1], l[2], l[3]], t)))
-        .collect();
+    let ious = track_ious(&dir, &truth, "siamrpn");
     eprintln!("siamrpn IoU: {ious:?}");
     let good = ious.iter().filter(|v| **v > SIAMRPN_GOOD_IOU).count();
     assert!(
