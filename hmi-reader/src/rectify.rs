@@ -55,17 +55,19 @@ pub fn identical_neighbour_share(img: &RgbImage) -> f32 {
 pub fn find_screen(img: &RgbImage, min_area: f32) -> Option<Quad> {
     // Work at a bounded size: edges of a screen's frame survive down-scaling.
     let scale = (640.0 / img.width().max(img.height()) as f32).min(1.0);
+    // Gray first: a third of the pixels to resample.
+    let gray = to_gray(img);
     let small = if scale < 1.0 {
         imageops::resize(
-            img,
+            &gray,
             ((img.width() as f32 * scale) as u32).max(1),
             ((img.height() as f32 * scale) as u32).max(1),
             imageops::FilterType::Triangle,
         )
     } else {
-        img.clone()
+        gray
     };
-    let gray = stretch_contrast(&to_gray(&small), 0.02);
+    let gray = stretch_contrast(&small, 0.02);
     let gray = imageproc::filter::gaussian_blur_f32(&gray, 1.2);
     let edges = imageproc::edges::canny(&gray, 30.0, 80.0);
     let edges = imageproc::morphology::dilate(&edges, imageproc::distance_transform::Norm::LInf, 1);

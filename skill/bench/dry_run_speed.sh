@@ -2,8 +2,11 @@
 # Dry-run speed and peak memory on a 1080p30 recording (issue 7's target: >= 2x real time,
 # <= 400 MB). Renders the recording once (tend sim record: the demo scene at 1920x1080, 30 fps,
 # 40 s, H.264 through ffmpeg) into ${TEND_BENCH_DIR:-/tmp/tend-bench-1080}, then runs the dry run
-# of the bundled demo cell over it three times under /usr/bin/time and prints each run's speed
-# and peak resident memory, and the median. Needs ffmpeg and GNU time (Debian `time`).
+# of the bundled demo cell over it three times under /usr/bin/time (--latest: reading as often
+# as the pipeline allows) and prints each run's speed and peak resident memory, and the median.
+# Faster than real time the reader sees fewer frames per second of video than live, so the
+# timeline is then checked on one more run at the recording's own pace (--realtime), which is
+# what the cell would have reported live. Needs ffmpeg and GNU time (Debian `time`).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 DIR=${TEND_BENCH_DIR:-/tmp/tend-bench-1080}
@@ -22,4 +25,8 @@ for i in 1 2 3; do
     speeds+=("$s")
 done
 printf '%s\n' "${speeds[@]}" | sort -n | sed -n 2p | xargs -I{} echo "median: {}x real time"
+echo -n "timeline of run 1 (--latest): "
 python3 skill/bench/timeline_vs_truth.py "$DIR/run1.json" "$DIR/truth.json" --from 19 | tail -1
+/usr/bin/time -f "%M" -o "$DIR/rss.txt" $TEND dry-run "$DIR/recording.mp4" --realtime --json >"$DIR/realtime.json" 2>/dev/null
+echo -n "timeline at the recording's pace (--realtime, peak RSS $(($(cat "$DIR/rss.txt") / 1024)) MB): "
+python3 skill/bench/timeline_vs_truth.py "$DIR/realtime.json" "$DIR/truth.json" --from 19 | tail -1

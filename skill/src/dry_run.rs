@@ -37,6 +37,11 @@ pub struct Args {
     /// shows). Faster than real time, this reads fewer frames per second of video than live.
     #[arg(long)]
     pub latest: bool,
+    /// Feed the recording at its own pace, as a live camera would (implies --latest): the
+    /// timeline is then what the cell would have reported live, and the run takes as long as
+    /// the recording.
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 /// The bundled demo cell's config.
@@ -158,7 +163,7 @@ impl Annotated {
     }
 
     fn write(&mut self, frame: &Frame, r: &FrameResult, s: &Snapshot) -> Result<()> {
-        let mut img = frame.image.clone();
+        let mut img = (*frame.image).clone();
         if img.dimensions() != self.size {
             img = image::imageops::resize(
                 &img,
@@ -208,6 +213,9 @@ pub fn run(a: Args) -> Result<()> {
     };
     let setup = cell_setup(&cfg)?;
     let mut src = source::open(&video, cfg.fps)?;
+    if a.realtime {
+        src = Box::new(source::Paced::new(src));
+    }
     let reader = hmi_reader::Reader::bundled().context("loading the bundled recogniser")?;
     let hub = Hub::new(cfg.name.clone(), Vec::new());
     let mut events_out = match &a.events {
@@ -250,7 +258,7 @@ pub fn run(a: Args) -> Result<()> {
         }),
     };
     let opts = Options {
-        read_all: !a.latest,
+        read_all: !(a.latest || a.realtime),
         hub_frame_every: 0.0,
         keep_readings: readings_out.is_some(),
     };

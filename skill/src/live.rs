@@ -207,11 +207,11 @@ impl FrameSource for Snapshot {
                 .to_rgb8();
             let index = self.index;
             self.index += 1;
-            Ok(Frame {
+            Ok(Frame::new(
                 index,
-                timestamp: self.started.elapsed().as_secs_f64(),
+                self.started.elapsed().as_secs_f64(),
                 image,
-            })
+            ))
         })();
         Some(got)
     }
@@ -255,10 +255,8 @@ impl FrameSource for Mjpeg {
                 let index = self.index;
                 self.index += 1;
                 return Some(
-                    img.map(|i| Frame {
-                        index,
-                        timestamp: self.started.elapsed().as_secs_f64(),
-                        image: i.to_rgb8(),
+                    img.map(|i| {
+                        Frame::new(index, self.started.elapsed().as_secs_f64(), i.to_rgb8())
                     })
                     .with_context(|| format!("camera {}: a corrupt JPEG in the stream", self.url)),
                 );

@@ -97,13 +97,13 @@ pub trait ArmSpeed: Send {
 
 /// A frame's job for the reader thread.
 enum Job {
+    /// The frame and where its screen is: the reader cuts the screen out, so that a frame
+    /// replaced before the reader gets to it costs the tracking thread nothing.
     Read {
         frame: u64,
         timestamp: f64,
-        crop: RgbImage,
-        offset: (f32, f32),
-        /// Frame pixels per crop pixel.
-        scale: f32,
+        image: Arc<RgbImage>,
+        screen: Rect,
     },
     Unreadable {
         frame: u64,
@@ -217,20 +217,33 @@ fn gray_binned(img: &RgbImage, bin: u32) -> Gray {
     let stride = img.width() as usize * 3;
     let b = bin as usize;
     let mut data = Vec::with_capacity(w as usize * h as usize);
-    // Integer luma (BT.601 weights in 1/256ths), summed over the block.
+    // Channel sums over the block, weighted once per block (BT.601 weights in 1/256ths).
     let norm = 1.0 / (255.0 * 256.0 * (b * b) as f32);
-    let mut acc = vec![0u32; w as usize];
+    let mut acc = vec![[0u32; 3]; w as usize];
     for y in 0..h as usize {
-        acc.iter_mut().for_each(|a| *a = 0);
+        acc.iter_mut().for_each(|a| *a = [0; 3]);
         for dy in 0..b {
             let row = &raw[(y * b + dy) * stride..][..w as usize * b * 3];
-            for (a, block) in acc.iter_mut().zip(row.chunks_exact(b * 3)) {
-                for p in block.chunks_exact(3) {
-                    *a += 77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32;
+            if b == 2 {
+                for (a, p) in acc.iter_mut().zip(row.chunks_exact(6)) {
+                    a[0] += p[0] as u32 + p[3] as u32;
+                    a[1] += p[1] as u32 + p[4] as u32;
+                    a[2] += p[2] as u32 + p[5] as u32;
+                }
+            } else {
+                for (a, block) in acc.iter_mut().zip(row.chunks_exact(b * 3)) {
+                    for p in block.chunks_exact(3) {
+                        a[0] += p[0] as u32;
+                        a[1] += p[1] as u32;
+                        a[2] += p[2] as u32;
+                    }
                 }
             }
         }
-        data.extend(acc.iter().map(|a| *a as f32 * norm));
+        data.extend(
+            acc.iter()
+                .map(|a| (77 * a[0] + 150 * a[1] + 29 * a[2]) as f32 * norm),
+        );
     }
     Gray {
         width: w,
@@ -402,6 +415,10 @@ pub fn run(
         ..ReadOptions::default()
     };
     let fusion = cell.fusion;
+    let prepare = Prepare {
+        min_sharpness: cell.reader.min_sharpness,
+        enlarge: cell.reader.enlarge,
+    };
     let reader_thread = {
         let queue = queue.clone();
         let hub = hub.clone();
@@ -412,6 +429,7 @@ pub fn run(
                     &queue,
                     &reader,
                     &read_opts,
+                    &prepare,
                     fusion,
                     &hub,
                     opts.keep_readings,
@@ -479,29 +497,19 @@ pub fn run(
                 Some("arm moving fast")
             }
             Some(t) => {
-                let (crop, offset, scale) = crop(&frame.image, t.rect, 0.08, MAX_READ_WIDTH);
-                if cell.reader.min_sharpness > 0.0
-                    && sharpness(&gray_of(&crop)) < cell.reader.min_sharpness
-                {
-                    hub.count(|c| c.skipped_blur += 1);
-                    Some("screen blurred")
-                } else {
-                    let (crop, scale) = enlarge(crop, scale, MAX_READ_WIDTH, cell.reader.enlarge);
-                    let dropped = queue.push(
-                        Job::Read {
-                            frame: frame.index,
-                            timestamp: frame.timestamp,
-                            crop,
-                            offset,
-                            scale,
-                        },
-                        opts.read_all,
-                    );
-                    if dropped > 0 {
-                        hub.count(|c| c.dropped += dropped);
-                    }
-                    None
+                let dropped = queue.push(
+                    Job::Read {
+                        frame: frame.index,
+                        timestamp: frame.timestamp,
+                        image: frame.image.clone(),
+                        screen: t.rect,
+                    },
+                    opts.read_all,
+                );
+                if dropped > 0 {
+                    hub.count(|c| c.dropped += dropped);
                 }
+                None
             }
         };
         if not_read.is_some() {
@@ -523,7 +531,7 @@ pub fn run(
             && frame.timestamp - last_hub_frame >= opts.hub_frame_every
         {
             last_hub_frame = frame.timestamp;
-            let mut img = frame.image.clone();
+            let mut img = (*frame.image).clone();
             crate::annotate::draw(&mut img, &result, &hub.snapshot());
             crate::annotate::jpeg(&img).ok().map(Arc::new)
         } else {
@@ -604,10 +612,30 @@ fn enlarge(c: RgbImage, scale: f32, max_w: u32, up: f32) -> (RgbImage, f32) {
     (c, scale)
 }
 
+/// How the reader thread turns a frame into the crop it reads.
+struct Prepare {
+    /// Crops blurrier than this are not read (0: all are).
+    min_sharpness: f32,
+    /// Small crops are enlarged by up to this much.
+    enlarge: f32,
+}
+
+/// The screen's crop (margin 8 %, at most the reading width), its top-left corner in the frame
+/// and frame pixels per crop pixel; `None` when the crop is too blurred to read.
+fn screen_crop(image: &RgbImage, screen: Rect, p: &Prepare) -> Option<(RgbImage, (f32, f32), f32)> {
+    let (crop, offset, scale) = crop(image, screen, 0.08, MAX_READ_WIDTH);
+    if p.min_sharpness > 0.0 && sharpness(&gray_of(&crop)) < p.min_sharpness {
+        return None;
+    }
+    let (crop, scale) = enlarge(crop, scale, MAX_READ_WIDTH, p.enlarge);
+    Some((crop, offset, scale))
+}
+
 fn read_loop(
     queue: &Queue,
     reader: &Reader,
     opts: &ReadOptions,
+    prepare: &Prepare,
     fusion: FusionConfig,
     hub: &Hub,
     keep_readings: bool,
@@ -628,57 +656,67 @@ fn read_loop(
             Job::Read {
                 frame,
                 timestamp,
-                crop,
-                offset,
-                scale,
+                image,
+                screen,
             } => {
                 let t0 = Instant::now();
-                match reader.read_screen(&crop, opts) {
-                    Ok(reading) => {
-                        let ms = t0.elapsed().as_secs_f64() * 1e3;
-                        hub.count(|c| {
-                            c.read += 1;
-                            c.read_ms = ms;
-                        });
-                        let lines: Vec<LineSeen> = reading
-                            .lines
-                            .iter()
-                            .map(|l| LineSeen {
-                                text: l.text.clone(),
-                                confidence: l.confidence,
-                                bbox: [
-                                    offset.0 + l.bbox.x * scale,
-                                    offset.1 + l.bbox.y * scale,
-                                    l.bbox.w * scale,
-                                    l.bbox.h * scale,
-                                ],
-                            })
-                            .collect();
-                        if keep_readings {
-                            readings.push(FrameReading {
-                                frame,
-                                time: timestamp,
-                                execution: reading.fields.execution,
-                                confidence: reading.fields.confidence,
-                                unknown_because: reading.fields.unknown_because.clone(),
-                                region: [
-                                    offset.0,
-                                    offset.1,
-                                    crop.width() as f32 * scale,
-                                    crop.height() as f32 * scale,
-                                ],
-                                lines: lines.clone(),
-                            });
-                        }
-                        hub.set_lines(lines);
-                        Observation::from_fields(frame, timestamp, &reading.fields)
-                    }
-                    // A crop the reader cannot take (too small after rectification, say) is
-                    // an unreadable frame, not the end of the run.
-                    Err(e) => {
-                        tracing::debug!("frame {frame}: {e}");
+                let prepared = screen_crop(&image, screen, prepare);
+                drop(image);
+                match prepared.map(|(crop, offset, scale)| {
+                    let read = reader.read_screen(&crop, opts);
+                    (read, crop, offset, scale)
+                }) {
+                    None => {
+                        hub.count(|c| c.skipped_blur += 1);
                         Observation::unreadable(frame, timestamp)
                     }
+                    Some((read, crop, offset, scale)) => match read {
+                        Ok(reading) => {
+                            let ms = t0.elapsed().as_secs_f64() * 1e3;
+                            hub.count(|c| {
+                                c.read += 1;
+                                c.read_ms = ms;
+                            });
+                            let lines: Vec<LineSeen> = reading
+                                .lines
+                                .iter()
+                                .map(|l| LineSeen {
+                                    text: l.text.clone(),
+                                    confidence: l.confidence,
+                                    bbox: [
+                                        offset.0 + l.bbox.x * scale,
+                                        offset.1 + l.bbox.y * scale,
+                                        l.bbox.w * scale,
+                                        l.bbox.h * scale,
+                                    ],
+                                })
+                                .collect();
+                            if keep_readings {
+                                readings.push(FrameReading {
+                                    frame,
+                                    time: timestamp,
+                                    execution: reading.fields.execution,
+                                    confidence: reading.fields.confidence,
+                                    unknown_because: reading.fields.unknown_because.clone(),
+                                    region: [
+                                        offset.0,
+                                        offset.1,
+                                        crop.width() as f32 * scale,
+                                        crop.height() as f32 * scale,
+                                    ],
+                                    lines: lines.clone(),
+                                });
+                            }
+                            hub.set_lines(lines);
+                            Observation::from_fields(frame, timestamp, &reading.fields)
+                        }
+                        // A crop the reader cannot take (too small after rectification, say) is
+                        // an unreadable frame, not the end of the run.
+                        Err(e) => {
+                            tracing::debug!("frame {frame}: {e}");
+                            Observation::unreadable(frame, timestamp)
+                        }
+                    },
                 }
             }
         };
@@ -706,9 +744,8 @@ mod tests {
         let read = |frame| Job::Read {
             frame,
             timestamp: 0.0,
-            crop: RgbImage::new(1, 1),
-            offset: (0.0, 0.0),
-            scale: 1.0,
+            image: Arc::new(RgbImage::new(1, 1)),
+            screen: Rect::new(0.0, 0.0, 1.0, 1.0),
         };
         assert_eq!(q.push(read(1), false), 0);
         assert_eq!(

@@ -6,12 +6,24 @@ use image::RgbImage;
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::Arc;
 
-/// One frame: its index from 0, its time in seconds from the start, its pixels.
+/// One frame: its index from 0, its time in seconds from the start, its pixels (shared, so
+/// that the reader thread can cut the screen out of the frame without a copy).
 pub struct Frame {
     pub index: u64,
     pub timestamp: f64,
-    pub image: RgbImage,
+    pub image: Arc<RgbImage>,
+}
+
+impl Frame {
+    pub fn new(index: u64, timestamp: f64, image: RgbImage) -> Self {
+        Frame {
+            index,
+            timestamp,
+            image: Arc::new(image),
+        }
+    }
 }
 
 /// Something that yields frames in order.
@@ -25,6 +37,47 @@ pub trait FrameSource: Send {
     fn len_hint(&self) -> Option<usize>;
     /// What it reads (for messages).
     fn describe(&self) -> String;
+}
+
+/// A recording fed at its own pace: each frame is handed over no sooner than its timestamp
+/// after the first call, as a live camera would deliver it. (When the consumer is slower than
+/// real time it is not waited for; frames are never dropped.)
+pub struct Paced {
+    inner: Box<dyn FrameSource>,
+    started: Option<std::time::Instant>,
+}
+
+impl Paced {
+    pub fn new(inner: Box<dyn FrameSource>) -> Self {
+        Paced {
+            inner,
+            started: None,
+        }
+    }
+}
+
+impl FrameSource for Paced {
+    fn next_frame(&mut self) -> Option<Result<Frame>> {
+        let started = *self.started.get_or_insert_with(std::time::Instant::now);
+        let frame = self.inner.next_frame()?;
+        if let Ok(f) = &frame {
+            let due = started + std::time::Duration::from_secs_f64(f.timestamp.max(0.0));
+            let now = std::time::Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+        Some(frame)
+    }
+    fn fps(&self) -> Option<f64> {
+        self.inner.fps()
+    }
+    fn len_hint(&self) -> Option<usize> {
+        self.inner.len_hint()
+    }
+    fn describe(&self) -> String {
+        format!("{} (at its own pace)", self.inner.describe())
+    }
 }
 
 /// Opens a folder of images, an MJPEG AVI, or (through ffmpeg) any other video. `fps` is the
@@ -112,11 +165,7 @@ impl FrameSource for ImageFolder {
         self.next += 1;
         Some(
             image::open(&path)
-                .map(|i| Frame {
-                    index,
-                    timestamp: index as f64 / self.fps,
-                    image: i.to_rgb8(),
-                })
+                .map(|i| Frame::new(index, index as f64 / self.fps, i.to_rgb8()))
                 .map_err(|e| {
                     anyhow!(
                         "{} (frame {}) could not be decoded: {e}; replace or remove the file",
@@ -150,12 +199,8 @@ impl FrameSource for Avi {
         self.index += 1;
         let fps = self.reader.fps.max(1e-9);
         Some(
-            r.map(|image| Frame {
-                index,
-                timestamp: index as f64 / fps,
-                image,
-            })
-            .map_err(anyhow::Error::from),
+            r.map(|image| Frame::new(index, index as f64 / fps, image))
+                .map_err(anyhow::Error::from),
         )
     }
     fn fps(&self) -> Option<f64> {
@@ -390,11 +435,7 @@ impl FrameSource for Ffmpeg {
         let index = self.index;
         self.index += 1;
         let image = RgbImage::from_raw(self.width, self.height, buf)?;
-        Some(Ok(Frame {
-            index,
-            timestamp: index as f64 / self.fps,
-            image,
-        }))
+        Some(Ok(Frame::new(index, index as f64 / self.fps, image)))
     }
     fn fps(&self) -> Option<f64> {
         Some(self.fps)
@@ -503,6 +544,31 @@ mod tests {
         let err = format!("{:#}", s.next_frame().unwrap().err().unwrap());
         assert!(err.contains("d.png") && err.contains("frame 3"), "{err}");
         assert!(s.next_frame().is_none());
+        std::fs::remove_dir_all(&d).ok();
+    }
+
+    #[test]
+    fn a_paced_recording_hands_each_frame_over_no_sooner_than_its_time() {
+        let d = temp("paced");
+        for k in 0..4u8 {
+            RgbImage::from_pixel(4, 4, Rgb([k, 0, 0]))
+                .save(d.join(format!("{k}.png")))
+                .unwrap();
+        }
+        // 20 frames/s: the fourth frame is due 0.15 s after the first.
+        let mut s = Paced::new(open(&d, Some(20.0)).unwrap());
+        let t0 = std::time::Instant::now();
+        let first = s.next_frame().unwrap().unwrap();
+        assert!(
+            t0.elapsed().as_secs_f64() < 0.1,
+            "the first frame is not held back"
+        );
+        let rest: Vec<u8> = std::iter::from_fn(|| s.next_frame())
+            .map(|f| f.unwrap().image.get_pixel(0, 0).0[0])
+            .collect();
+        assert!(t0.elapsed().as_secs_f64() >= 0.15);
+        assert_eq!((first.image.get_pixel(0, 0).0[0], rest), (0, vec![1, 2, 3]));
+        assert_eq!(s.len_hint(), Some(4));
         std::fs::remove_dir_all(&d).ok();
     }
 
