@@ -17,7 +17,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Options of `tend serve`.
 #[derive(clap::Args)]
@@ -94,39 +94,6 @@ fn optional<T>(
         return None;
     }
     parse().map_err(|e| errors.extend(e.problems)).ok()
-}
-
-/// A recording played at its own pace, as a camera would deliver it.
-struct Paced {
-    inner: Box<dyn FrameSource>,
-    started: Instant,
-    stop: Arc<AtomicBool>,
-}
-
-impl FrameSource for Paced {
-    fn next_frame(&mut self) -> Option<Result<Frame>> {
-        if self.stop.load(Ordering::Relaxed) {
-            return None;
-        }
-        let f = self.inner.next_frame()?;
-        if let Ok(fr) = &f {
-            let due = self.started + Duration::from_secs_f64(fr.timestamp.max(0.0));
-            let now = Instant::now();
-            if due > now {
-                std::thread::sleep(due - now);
-            }
-        }
-        Some(f)
-    }
-    fn fps(&self) -> Option<f64> {
-        self.inner.fps()
-    }
-    fn len_hint(&self) -> Option<usize> {
-        self.inner.len_hint()
-    }
-    fn describe(&self) -> String {
-        self.inner.describe()
-    }
 }
 
 /// The arm's TCP speed from consecutive feedback packets.
@@ -232,11 +199,9 @@ pub fn run(a: Args) -> Result<()> {
         let hub = Hub::new(cfg.name.clone(), sinks);
         let stop = Arc::new(AtomicBool::new(false));
         let mut src: Box<dyn FrameSource> = match &cfg.source {
-            Some(SourceConfig::Path(p)) if cfg.pace => Box::new(Paced {
-                inner: source::open(p, cfg.fps)?,
-                started: Instant::now(),
-                stop: stop.clone(),
-            }),
+            Some(SourceConfig::Path(p)) if cfg.pace => {
+                Box::new(source::Paced::new(source::open(p, cfg.fps)?).stop_on(stop.clone()))
+            }
             Some(SourceConfig::Path(p)) => source::open(p, cfg.fps)?,
             Some(SourceConfig::Url(u)) => {
                 let (u2, fps, h) = (u.clone(), cfg.fps, hub.clone());

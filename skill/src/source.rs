@@ -45,6 +45,7 @@ pub trait FrameSource: Send {
 pub struct Paced {
     inner: Box<dyn FrameSource>,
     started: Option<std::time::Instant>,
+    stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Paced {
@@ -52,12 +53,26 @@ impl Paced {
         Paced {
             inner,
             started: None,
+            stop: None,
         }
+    }
+
+    /// Ends the recording early once `stop` is set (a service shutting down).
+    pub fn stop_on(mut self, stop: Arc<std::sync::atomic::AtomicBool>) -> Self {
+        self.stop = Some(stop);
+        self
     }
 }
 
 impl FrameSource for Paced {
     fn next_frame(&mut self) -> Option<Result<Frame>> {
+        if self
+            .stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            return None;
+        }
         let started = *self.started.get_or_insert_with(std::time::Instant::now);
         let frame = self.inner.next_frame()?;
         if let Ok(f) = &frame {
