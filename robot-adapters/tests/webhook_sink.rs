@@ -1,7 +1,8 @@
 //! The webhook sink against a small HTTP/1.1 server on loopback that answers from a script:
 //! retries on 503 and 429 (with `Retry-After`), no retry on 400, timeouts, order, headers (seq,
 //! idempotency key, an HMAC signature checked with the secret), independent receivers, queue
-//! overflow, and an https:// URL whose TLS handshake fails.
+//! overflow, an https:// URL whose TLS handshake fails, and an https:// receiver whose certificate
+//! is signed by a CA that only `ca_file` trusts (the test certificates in `tests/data/tls/`).
 
 use hmac::{Hmac, Mac};
 use machine_state::{Execution, MachineState, StatusEvent};
@@ -11,8 +12,8 @@ use std::collections::{HashMap, VecDeque};
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::{TcpListener, TcpStream};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::TcpListener;
 
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -74,12 +75,54 @@ impl Server {
         server
     }
 
+    /// As [`Server::start`], over TLS with the test server certificate (for `localhost` and
+    /// 127.0.0.1, signed by the test CA `tests/data/tls/ca.pem`). A failed handshake closes
+    /// the connection.
+    async fn start_tls(script: Vec<Answer>) -> Server {
+        use rustls_pki_types::pem::PemObject;
+        use rustls_pki_types::{CertificateDer, PrivateKeyDer};
+        let certs: Vec<CertificateDer<'static>> =
+            CertificateDer::pem_file_iter(tls_data("server.pem"))
+                .unwrap()
+                .map(Result::unwrap)
+                .collect();
+        let key = PrivateKeyDer::from_pem_file(tls_data("server.key")).unwrap();
+        // ring, as the sink uses (rustls deprecates it for lacking post-quantum key exchange).
+        #[allow(deprecated)]
+        let provider = Arc::new(rustls::crypto::ring::default_provider());
+        let tls = rustls::ServerConfig::builder_with_provider(provider)
+            .with_safe_default_protocol_versions()
+            .unwrap()
+            .with_no_client_auth()
+            .with_single_cert(certs, key)
+            .unwrap();
+        let acceptor = tokio_rustls::TlsAcceptor::from(Arc::new(tls));
+        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let server = Server {
+            addr: listener.local_addr().unwrap(),
+            script: Arc::new(Mutex::new(script.into())),
+            received: Arc::default(),
+        };
+        let s = server.clone();
+        tokio::spawn(async move {
+            while let Ok((stream, _)) = listener.accept().await {
+                let (s, acceptor) = (s.clone(), acceptor.clone());
+                tokio::spawn(async move {
+                    if let Ok(stream) = acceptor.accept(stream).await {
+                        s.serve(stream).await;
+                    }
+                });
+            }
+        });
+        server
+    }
+
     fn url(&self) -> String {
         format!("http://{}/hook", self.addr)
     }
 
     /// One request per connection (answers say `Connection: close`); garbage closes it.
-    async fn serve(&self, mut stream: TcpStream) {
+    async fn serve(&self, mut stream: impl AsyncRead + AsyncWrite + Unpin) {
         let mut buf = Vec::new();
         let mut chunk = [0u8; 4096];
         let head_end = loop {
@@ -175,6 +218,12 @@ fn event(seq: u64, execution: Execution) -> StatusEvent {
         previous: Execution::Unavailable,
         state,
     }
+}
+
+fn tls_data(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/tls")
+        .join(name)
 }
 
 fn config(urls: Vec<String>) -> WebhookConfig {
@@ -400,4 +449,86 @@ async fn a_bad_config_is_refused_with_its_fix() {
         e.to_string().contains("use an http:// or https:// URL"),
         "{e}"
     );
+}
+
+#[tokio::test]
+async fn an_https_receiver_is_trusted_through_ca_file_and_refused_without_it() {
+    let server = Server::start_tls(vec![answer(503)]).await;
+    let url = format!("https://127.0.0.1:{}/hook", server.addr.port());
+    // The system's store does not know the test CA: every handshake fails, nothing is sent.
+    let untrusted = WebhookSink::start(config(vec![url.clone()])).await.unwrap();
+    untrusted.report(&event(1, Execution::Active)).unwrap();
+    wait_until("the untrusted certificate is reported", || {
+        untrusted.url_status()[0].status.failures >= 1
+    })
+    .await;
+    let err = untrusted.url_status()[0]
+        .status
+        .last_error
+        .clone()
+        .unwrap_or_default();
+    assert!(
+        err.contains(&url) && err.contains("certificate") && err.contains("webhook.ca_file"),
+        "{err}"
+    );
+    assert!(server.received().is_empty(), "no request got through");
+    drop(untrusted);
+    // With the CA in ca_file: delivered in order, signed, a 503 retried, over TLS.
+    let sink = WebhookSink::start(WebhookConfig {
+        ca_file: Some(tls_data("ca.pem")),
+        secret: Some("s3cret".into()),
+        ..config(vec![url.clone()])
+    })
+    .await
+    .unwrap();
+    for (seq, e) in [(1, Execution::Active), (2, Execution::Ready)] {
+        sink.report(&event(seq, e)).unwrap();
+    }
+    wait_until("both events confirmed", || {
+        sink.status().confirmed.is_some_and(|c| c.seq == 2)
+    })
+    .await;
+    assert_eq!(
+        server.seqs(),
+        vec![1, 1, 2],
+        "the 503 was retried, then in order"
+    );
+    let last = server.received().pop().unwrap();
+    let body: StatusEvent = serde_json::from_slice(&last.body).unwrap();
+    assert_eq!(body, event(2, Execution::Ready));
+    assert!(last.headers["x-tend-signature"].starts_with("sha256="));
+}
+
+#[test]
+fn a_bad_ca_file_is_named_with_its_fix() {
+    let dir = std::env::temp_dir().join(format!("tend-webhook-ca-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let not_pem = dir.join("not.pem");
+    std::fs::write(&not_pem, "hello").unwrap();
+    for (path, says) in [
+        (dir.join("missing.pem"), "cannot read it"),
+        (not_pem, "holds no certificate"),
+    ] {
+        let cfg = WebhookConfig {
+            ca_file: Some(path.clone()),
+            ..config(vec!["https://127.0.0.1:9/x".into()])
+        };
+        let problems = cfg.problems().join("\n");
+        assert!(
+            problems.contains("webhook.ca_file")
+                && problems.contains(says)
+                && problems.contains(&path.display().to_string())
+                && problems.contains("give the PEM file"),
+            "{problems}"
+        );
+    }
+    assert!(
+        WebhookConfig {
+            ca_file: Some(tls_data("ca.pem")),
+            ..config(vec!["https://127.0.0.1:9/x".into()])
+        }
+        .problems()
+        .is_empty()
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -68,7 +68,16 @@ fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
         MqttConfig::from_toml(&toml::to_string(&t).unwrap_or_default(), &name)
     });
     let webhook = optional(cfg, "webhook", &mut errors, || {
-        WebhookConfig::from_toml(text, &name)
+        // A relative ca_file is relative to the config's folder, as the templates are.
+        let mut t = cfg.table.clone();
+        if let Some(toml::Value::Table(m)) = t.get_mut("webhook")
+            && let Some(toml::Value::String(p)) = m.get_mut("ca_file")
+            && std::path::Path::new(p.as_str()).is_relative()
+        {
+            let dir = cfg.file.parent().unwrap_or(std::path::Path::new("."));
+            *p = dir.join(p.as_str()).display().to_string();
+        }
+        WebhookConfig::from_toml(&toml::to_string(&t).unwrap_or_default(), &name)
     });
     if !errors.is_empty() {
         return Err(crate::config::problems_error(&name, &errors));

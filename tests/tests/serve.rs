@@ -299,7 +299,7 @@ fn a_wrong_service_config_lists_every_problem_and_starts_nothing() {
     }
     std::fs::write(
         dir.join("cell.toml"),
-        "[cell]\nname = \"c\"\n[source]\npath = \"frames\"\n[templates]\nmachine = \"machine.png\"\nhmi = \"hmi.png\"\n[serve]\nmax_wait_s = 0\n[mqtt]\nurl = \"mqtts://broker:8883\"\n[webhook]\nurls = [\"ftp://x\"]\n[shdr]\nlisten = \"nonsense\"\n",
+        "[cell]\nname = \"c\"\n[source]\npath = \"frames\"\n[templates]\nmachine = \"machine.png\"\nhmi = \"hmi.png\"\n[serve]\nmax_wait_s = 0\n[mqtt]\nurl = \"mqtts://broker:8883\"\n[webhook]\nurls = [\"ftp://x\"]\nca_file = \"shop-ca.pem\"\n[shdr]\nlisten = \"nonsense\"\n",
     )
     .unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_tend"))
@@ -311,12 +311,15 @@ fn a_wrong_service_config_lists_every_problem_and_starts_nothing() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
+    // A relative ca_file is looked for beside the config.
+    let ca = dir.join("shop-ca.pem").display().to_string();
     for needle in [
-        "4 problems",
+        "5 problems",
         "max_wait_s = 0",
         "shdr.listen = \"nonsense\"",
         "mqtts://",
         "ftp://x",
+        &format!("webhook.ca_file = {ca:?}: cannot read it"),
     ] {
         assert!(err.contains(needle), "{needle:?} not in {err}");
     }

@@ -814,6 +814,7 @@ impl MqttConfig {
 /// [webhook]
 /// urls = ["http://mes.cell:8080/tend", "https://hooks.example.com/tend"]
 /// secret = "shared with the receivers"   # optional: X-Tend-Signature: sha256=<hex HMAC>
+/// # ca_file = "shop-ca.pem"            # optional: a CA to trust besides the system's store
 /// # timeout_ms = 5000, max_attempts = 8, backoff_min_ms = 500, backoff_max_ms = 60000,
 /// # retry_after_max_ms = 300000, queue = 256
 /// ```
@@ -824,6 +825,9 @@ pub struct WebhookConfig {
     pub urls: Vec<String>,
     /// Shared secret for the `X-Tend-Signature` HMAC-SHA256 header; no header when unset.
     pub secret: Option<String>,
+    /// A PEM file of CA certificates trusted for `https://` receivers in addition to the
+    /// system's store: a shop's own CA, or a receiver's self-signed certificate.
+    pub ca_file: Option<std::path::PathBuf>,
     /// Longest wait for one request (connect, send, response). Default 5000.
     pub timeout_ms: u64,
     /// Attempts per event before it is given up (logged in `last_error`). Default 8.
@@ -844,6 +848,7 @@ impl std::fmt::Debug for WebhookConfig {
         f.debug_struct("WebhookConfig")
             .field("urls", &self.urls)
             .field("secret", &self.secret.as_ref().map(|_| "<set>"))
+            .field("ca_file", &self.ca_file)
             .field("timeout_ms", &self.timeout_ms)
             .field("max_attempts", &self.max_attempts)
             .field("backoff_min_ms", &self.backoff_min_ms)
@@ -859,6 +864,7 @@ impl Default for WebhookConfig {
         WebhookConfig {
             urls: Vec::new(),
             secret: None,
+            ca_file: None,
             timeout_ms: 5_000,
             max_attempts: 8,
             backoff_min_ms: 500,
@@ -870,6 +876,27 @@ impl Default for WebhookConfig {
 }
 
 impl WebhookConfig {
+    /// The certificates of `ca_file` (none without it), or the problem with the file.
+    pub fn ca_certificates(&self) -> Result<Vec<reqwest::Certificate>, String> {
+        let Some(path) = &self.ca_file else {
+            return Ok(Vec::new());
+        };
+        let fix = "give the PEM file of the CA that signed the receivers' certificates";
+        let shown = path.display();
+        let pem = std::fs::read(path)
+            .map_err(|e| format!("webhook.ca_file = {shown:?}: cannot read it ({e}); {fix}"))?;
+        match reqwest::Certificate::from_pem_bundle(&pem) {
+            Ok(certs) if !certs.is_empty() => Ok(certs),
+            Ok(_) => Err(format!(
+                "webhook.ca_file = {shown:?}: holds no certificate (no -----BEGIN CERTIFICATE----- \
+                 block); {fix}"
+            )),
+            Err(e) => Err(format!(
+                "webhook.ca_file = {shown:?}: not a PEM certificate file ({e}); {fix}"
+            )),
+        }
+    }
+
     /// Reads the `[webhook]` table of a TOML text. `source_name` names the file in errors.
     pub fn from_toml(text: &str, source_name: &str) -> Result<WebhookConfig, ConfigErrors> {
         load_table(text, source_name, "webhook", WebhookConfig::problems)
@@ -905,6 +932,9 @@ impl WebhookConfig {
         }
         if self.secret.as_deref().is_some_and(str::is_empty) {
             errs.push("webhook.secret is empty: set a secret or remove the key".into());
+        }
+        if let Err(e) = self.ca_certificates() {
+            errs.push(e);
         }
         check_range(
             &mut errs,

@@ -25,7 +25,7 @@
 //! newest state matters most, and receivers see the gap in `X-Tend-Seq`. `report` never blocks.
 //!
 //! `https://` works through rustls with the *ring* provider (no aws-lc C build) and the system's
-//! certificate store.
+//! certificate store, plus the CA certificates of `ca_file` when it is set (a shop's own CA).
 
 use super::config::WebhookConfig;
 use super::{Confirmed, SinkError, SinkStartError, SinkStatus, StatusSink, check_config};
@@ -96,7 +96,11 @@ impl WebhookSink {
         check_config("webhook", config.problems())?;
         crate::ensure_tls_provider();
         let timeout = Duration::from_millis(config.timeout_ms);
+        let roots = config
+            .ca_certificates()
+            .map_err(|e| SinkStartError::Http(e.to_string()))?;
         let client = reqwest::Client::builder()
+            .tls_certs_merge(roots)
             .timeout(timeout)
             .connect_timeout(timeout)
             .redirect(reqwest::redirect::Policy::none())
@@ -363,13 +367,15 @@ impl Worker {
                 );
             }
             Err(e) if e.is_connect() => {
-                return Outcome::Retry(
-                    format!(
-                        "cannot connect ({}); is the receiver running?",
-                        error_chain(&e)
-                    ),
-                    None,
-                );
+                let chain = error_chain(&e);
+                // rustls names certificate failures "invalid peer certificate: ...".
+                let hint = if chain.contains("certificate") {
+                    "the receiver's certificate is not trusted: set webhook.ca_file to the PEM \
+                     file of the CA that signed it"
+                } else {
+                    "is the receiver running?"
+                };
+                return Outcome::Retry(format!("cannot connect ({chain}); {hint}"), None);
             }
             Err(e) => return Outcome::Retry(error_chain(&e), None),
         };
