@@ -3,8 +3,10 @@
 //!
 //! URLs:
 //! * `rtsp://…`, `rtsps://…`: ffmpeg's RTSP client over TCP (`-rtsp_transport tcp`: the RTP
-//!   packets come interleaved on the RTSP connection, so no UDP ports and no lost packets), with
-//!   a socket timeout of [`STREAM_TIMEOUT`] (`-timeout`, `-stimeout` before ffmpeg 5).
+//!   packets come interleaved on the RTSP connection, so no UDP ports and no lost packets; RTSP
+//!   over UDP is not used), with a socket timeout of [`STREAM_TIMEOUT`] (`-timeout`, `-stimeout`
+//!   before ffmpeg 5). `rtsps://` encrypts the stream, but ffmpeg does not check the camera's
+//!   certificate (its TLS default): it protects against listening, not against a forged camera.
 //! * `rtmp://…`, `srt://…`, `tcp://…` (`-rw_timeout`), `udp://…` (`-timeout`): ffmpeg, with the
 //!   same timeout.
 //! * `v4l2:///dev/video0`: a USB/V4L2 camera through ffmpeg's `v4l2` input.
@@ -22,8 +24,9 @@
 //! before; a connection the server drops and a stream that freezes with its socket open are
 //! reconnected, frames numbered on; a camera that answers but sends nothing, an unreachable
 //! port (retried with growing waits until the camera comes up) and a wrong stream path (404)
-//! give errors naming the URL. The HTTP snapshot and MJPEG cameras are tested below against a
-//! loopback server. Not tested: V4L2 (no camera in CI), RTSP over UDP, `rtsps://` (TLS), H.264
+//! give errors naming the URL; the same camera behind a TLS front is read as `rtsps://`. The
+//! HTTP snapshot and MJPEG cameras are tested below against a loopback server. Not tested:
+//! V4L2 (no camera in CI), H.264
 //! and H.265 streams (ffmpeg decodes them as it decodes files), camera authentication (Basic
 //! and Digest, ffmpeg's), and the other ffmpeg schemes (the `udp://` and `tcp://` timeouts were
 //! checked by hand).

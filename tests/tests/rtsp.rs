@@ -5,6 +5,9 @@
 //! relays, as interleaved `$` packets, the RTP/JPEG (RFC 2435) packets of an `ffmpeg -re -f rtp`
 //! process that encodes ffmpeg's `testsrc` pattern in real time, one such process per session.
 //!
+//! An `rtsps://` camera is the same server behind a TLS front (the test certificate in
+//! `robot-adapters/tests/data/tls/`) that relays each connection in plain to it.
+//!
 //! The tests need `ffmpeg` and `ffprobe` on PATH (CI installs them through `.ci/run`) and fail,
 //! saying so, without them.
 
@@ -156,6 +159,66 @@ impl Camera {
 impl Drop for Camera {
     fn drop(&mut self) {
         self.drop_connections();
+    }
+}
+
+/// A TLS front for a camera (an `rtsps://` camera): TLS on 127.0.0.1 with the test server
+/// certificate, each connection relayed in plain to the camera at `to`.
+struct TlsFront {
+    port: u16,
+    _runtime: tokio::runtime::Runtime,
+}
+
+impl TlsFront {
+    fn start(to: u16) -> TlsFront {
+        use rustls_pki_types::pem::PemObject;
+        use rustls_pki_types::{CertificateDer, PrivateKeyDer};
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../robot-adapters/tests/data/tls");
+        let certs: Vec<CertificateDer<'static>> =
+            CertificateDer::pem_file_iter(dir.join("server.pem"))
+                .unwrap()
+                .map(Result::unwrap)
+                .collect();
+        let key = PrivateKeyDer::from_pem_file(dir.join("server.key")).unwrap();
+        // ring, as tend's own TLS uses (rustls deprecates it for lacking post-quantum kx).
+        #[allow(deprecated)]
+        let provider = Arc::new(rustls::crypto::ring::default_provider());
+        let tls = rustls::ServerConfig::builder_with_provider(provider)
+            .with_safe_default_protocol_versions()
+            .unwrap()
+            .with_no_client_auth()
+            .with_single_cert(certs, key)
+            .unwrap();
+        let acceptor = tokio_rustls::TlsAcceptor::from(Arc::new(tls));
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        let listener = runtime
+            .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
+            .unwrap();
+        let port = listener.local_addr().unwrap().port();
+        runtime.spawn(async move {
+            while let Ok((conn, _)) = listener.accept().await {
+                let acceptor = acceptor.clone();
+                tokio::spawn(async move {
+                    let Ok(mut tls) = acceptor.accept(conn).await else {
+                        return;
+                    };
+                    let Ok(mut plain) = tokio::net::TcpStream::connect(("127.0.0.1", to)).await
+                    else {
+                        return;
+                    };
+                    let _ = tokio::io::copy_bidirectional(&mut tls, &mut plain).await;
+                });
+            }
+        });
+        TlsFront {
+            port,
+            _runtime: runtime,
+        }
     }
 }
 
@@ -466,6 +529,37 @@ fn an_rtsp_camera_streams_its_real_frames_over_tcp() {
         assert!(log.iter().any(|l| l.starts_with(m)), "no {m}: {log:?}");
     }
     eprintln!("{d}: 40 frames in {took:?}");
+}
+
+#[test]
+fn an_rtsps_camera_streams_its_real_frames_over_tls() {
+    need_ffmpeg();
+    let cam = Camera::start();
+    let front = TlsFront::start(cam.port);
+    let url = format!("rtsps://127.0.0.1:{}/cam", front.port);
+    let src = open_url(&url, None).unwrap_or_else(|e| panic!("{e:#}"));
+    let d = src.describe();
+    assert!(d.contains(&url) && d.contains("320x240"), "{d}");
+    let src = Reader::new(src);
+    let frames: Vec<Frame> = (0..10)
+        .map(|_| src.frame(Duration::from_secs(10)))
+        .collect();
+    let diff0 = mad(frames[0].image.as_raw(), &reference_frame(0));
+    assert!(diff0 < 6.0, "frame 0 differs from the source by {diff0:.1}");
+    assert!(
+        frames
+            .windows(2)
+            .all(|w| w[0].image.as_raw() != w[1].image.as_raw()),
+        "the stream does not move"
+    );
+    // Through the TLS front: the camera saw the whole exchange, interleaved TCP included.
+    let log = cam.log();
+    let setup = log
+        .iter()
+        .find(|l| l.starts_with("SETUP"))
+        .expect("a SETUP");
+    assert!(setup.contains("RTP/AVP/TCP"), "{log:?}");
+    assert!(log.iter().any(|l| l.starts_with("PLAY")), "{log:?}");
 }
 
 /// Reads until a frame of a session started after the first `plays` begins the pattern again
