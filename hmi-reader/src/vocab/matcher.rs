@@ -198,9 +198,15 @@ fn tokens(text: &str) -> Vec<String> {
 }
 
 fn similarity(a: &str, b: &str) -> f64 {
+    let (la, lb) = (a.chars().count(), b.chars().count());
     if a == b {
         1.0
-    } else if a.chars().count() < 4 || b.chars().count() < 4 {
+    } else if la < 4 || lb < 4 {
+        0.0
+    } else if la != lb && la.min(lb) < 6 {
+        // A short word with a letter more or less is another word as often as a misreading:
+        // `STOP` is not `ESTOP`, `HOLD` not `HOLDS`. (Where a state word is expected, the
+        // tolerant pass still takes a three-letter reading for a four-letter word.)
         0.0
     } else {
         strsim::normalized_levenshtein(a, b)

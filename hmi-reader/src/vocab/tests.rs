@@ -44,6 +44,10 @@ fn fanuc_status_lines_give_state_and_mode() {
     // One OCR slip in a long word is still read; a slip in a three-letter word is not guessed.
     assert_eq!(read("haas", &["FEED H0LD"]).execution, Execution::FeedHold);
     assert_eq!(read("fanuc", &["MEM STBT"]).execution, Execution::Unknown);
+    // A short word with a letter more or less is another word, not a slip: a screen's `STOP`
+    // is no `ESTOP` (it was read as EMERGENCY on a rendered seven-segment screen).
+    assert_eq!(read("linuxcnc", &["STOP"]).execution, Execution::Unknown);
+    assert_eq!(read("linuxcnc", &["ESTOP"]).execution, Execution::Emergency);
 }
 
 #[test]
