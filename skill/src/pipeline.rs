@@ -97,13 +97,10 @@ pub trait ArmSpeed: Send {
 
 /// A frame's job for the reader thread.
 enum Job {
-    /// The frame and where its screen is: the reader cuts the screen out, so that a frame
-    /// replaced before the reader gets to it costs the tracking thread nothing.
     Read {
         frame: u64,
         timestamp: f64,
-        image: Arc<RgbImage>,
-        screen: Rect,
+        screen: Screen,
     },
     Unreadable {
         frame: u64,
@@ -113,6 +110,17 @@ enum Job {
     SourceLost {
         timestamp: f64,
     },
+}
+
+/// The screen of a read job.
+enum Screen {
+    /// Cut out, checked for blur and sized by the tracking thread (when every frame is read, so
+    /// that the frame's result can say it was blurred): the crop, its top-left corner in the
+    /// frame and frame pixels per crop pixel.
+    Crop(RgbImage, (f32, f32), f32),
+    /// The frame and where its screen is, for the reader to cut out (latest frame wins: a
+    /// frame replaced before the reader gets to it then costs the tracking thread nothing).
+    Frame(Arc<RgbImage>, Rect),
 }
 
 struct Queue {
@@ -497,19 +505,30 @@ pub fn run(
                 Some("arm moving fast")
             }
             Some(t) => {
-                let dropped = queue.push(
-                    Job::Read {
-                        frame: frame.index,
-                        timestamp: frame.timestamp,
-                        image: frame.image.clone(),
-                        screen: t.rect,
-                    },
-                    opts.read_all,
-                );
-                if dropped > 0 {
-                    hub.count(|c| c.dropped += dropped);
+                let screen = if opts.read_all {
+                    screen_crop(&frame.image, t.rect, &prepare)
+                        .map(|(c, o, k)| Screen::Crop(c, o, k))
+                } else {
+                    Some(Screen::Frame(frame.image.clone(), t.rect))
+                };
+                match screen {
+                    None => {
+                        hub.count(|c| c.skipped_blur += 1);
+                        Some("screen blurred")
+                    }
+                    Some(screen) => {
+                        let job = Job::Read {
+                            frame: frame.index,
+                            timestamp: frame.timestamp,
+                            screen,
+                        };
+                        let dropped = queue.push(job, opts.read_all);
+                        if dropped > 0 {
+                            hub.count(|c| c.dropped += dropped);
+                        }
+                        None
+                    }
                 }
-                None
             }
         };
         if not_read.is_some() {
@@ -612,7 +631,8 @@ fn enlarge(c: RgbImage, scale: f32, max_w: u32, up: f32) -> (RgbImage, f32) {
     (c, scale)
 }
 
-/// How the reader thread turns a frame into the crop it reads.
+/// How a frame becomes the crop the reader reads.
+#[derive(Clone, Copy)]
 struct Prepare {
     /// Crops blurrier than this are not read (0: all are).
     min_sharpness: f32,
@@ -656,12 +676,13 @@ fn read_loop(
             Job::Read {
                 frame,
                 timestamp,
-                image,
                 screen,
             } => {
                 let t0 = Instant::now();
-                let prepared = screen_crop(&image, screen, prepare);
-                drop(image);
+                let prepared = match screen {
+                    Screen::Crop(c, o, k) => Some((c, o, k)),
+                    Screen::Frame(image, screen) => screen_crop(&image, screen, prepare),
+                };
                 match prepared.map(|(crop, offset, scale)| {
                     let read = reader.read_screen(&crop, opts);
                     (read, crop, offset, scale)
@@ -744,8 +765,7 @@ mod tests {
         let read = |frame| Job::Read {
             frame,
             timestamp: 0.0,
-            image: Arc::new(RgbImage::new(1, 1)),
-            screen: Rect::new(0.0, 0.0, 1.0, 1.0),
+            screen: Screen::Crop(RgbImage::new(1, 1), (0.0, 0.0), 1.0),
         };
         assert_eq!(q.push(read(1), false), 0);
         assert_eq!(
