@@ -898,6 +898,99 @@ mod outage {
         }
     }
 
+    /// The demo recording from frame `from` on (the screen in reading range).
+    struct From {
+        inner: Box<dyn FrameSource>,
+        from: u64,
+    }
+
+    impl FrameSource for From {
+        fn next_frame(&mut self) -> Option<Result<Frame>> {
+            loop {
+                let f = self.inner.next_frame()?;
+                if f.as_ref().map_or(true, |f| f.index >= self.from) {
+                    return Some(f);
+                }
+            }
+        }
+        fn fps(&self) -> Option<f64> {
+            self.inner.fps()
+        }
+        fn len_hint(&self) -> Option<usize> {
+            None
+        }
+        fn describe(&self) -> String {
+            "the demo recording from a frame on".into()
+        }
+    }
+
+    #[test]
+    fn with_the_newest_frame_read_the_reader_cuts_the_true_screen_out() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+        let rec = root.join("examples/recordings/demo");
+        let cfg =
+            crate::config::CellConfig::load(&root.join("examples/cells/demo/cell.toml")).unwrap();
+        let setup = crate::dry_run::cell_setup(&cfg).unwrap();
+        let mut src = From {
+            inner: source::open(&rec.join("recording.avi"), None).unwrap(),
+            from: 200,
+        };
+        let opts = Options {
+            read_all: false,
+            keep_readings: true,
+            ..Options::default()
+        };
+        let hub = Hub::new("demo", Vec::new());
+        let summary = run(
+            &mut src,
+            &setup,
+            Reader::bundled().unwrap(),
+            hub,
+            opts,
+            None,
+            &mut Quiet,
+        )
+        .unwrap();
+        let truth: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(rec.join("truth.json")).unwrap())
+                .unwrap();
+        let frames = truth["frames"].as_array().unwrap();
+        let read = &summary.readings;
+        assert!(read.len() >= 10, "{} frames read", read.len());
+        // Each region read is the frame's true screen (the region is the screen with a margin).
+        let on_screen = read
+            .iter()
+            .filter(|r| {
+                let m = frames[r.frame as usize]["machines"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .find(|m| m["target"] == true)
+                    .unwrap();
+                let b: Vec<f32> = m["hmi"]["bbox"]
+                    .as_array()
+                    .map(|b| b.iter().map(|v| v.as_f64().unwrap() as f32).collect())
+                    .unwrap_or_default();
+                let [x, y, w, h] = r.region;
+                let (cx, cy) = (x + w / 2.0, y + h / 2.0);
+                b.len() == 4
+                    && (b[0]..b[0] + b[2]).contains(&cx)
+                    && (b[1]..b[1] + b[3]).contains(&cy)
+                    && w >= b[2]
+                    && w <= b[2] * 1.5
+            })
+            .count();
+        assert!(
+            on_screen * 10 >= read.len() * 9,
+            "{on_screen} of {} on the screen",
+            read.len()
+        );
+        assert!(
+            read.iter().filter(|r| r.execution.is_known()).count() * 2 >= read.len(),
+            "most frames read name a state"
+        );
+    }
+
     #[test]
     fn a_failed_camera_turns_a_known_state_unavailable_at_once() {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
