@@ -898,18 +898,21 @@ mod outage {
         }
     }
 
-    /// The demo recording from frame `from` on (the screen in reading range).
+    /// Frames `from..to` of the demo recording (the screen in reading range).
     struct From {
         inner: Box<dyn FrameSource>,
         from: u64,
+        to: u64,
     }
 
     impl FrameSource for From {
         fn next_frame(&mut self) -> Option<Result<Frame>> {
             loop {
                 let f = self.inner.next_frame()?;
-                if f.as_ref().map_or(true, |f| f.index >= self.from) {
-                    return Some(f);
+                match &f {
+                    Ok(f) if f.index >= self.to => return None,
+                    Ok(f) if f.index < self.from => continue,
+                    _ => return Some(f),
                 }
             }
         }
@@ -931,10 +934,13 @@ mod outage {
         let cfg =
             crate::config::CellConfig::load(&root.join("examples/cells/demo/cell.toml")).unwrap();
         let setup = crate::dry_run::cell_setup(&cfg).unwrap();
-        let mut src = From {
+        // Frames 200-259 at their own pace (7.5 s), as a camera gives them: how many the reader
+        // takes then depends little on how busy the machine is.
+        let mut src = source::Paced::new(Box::new(From {
             inner: source::open(&rec.join("recording.avi"), None).unwrap(),
             from: 200,
-        };
+            to: 260,
+        }));
         let opts = Options {
             read_all: false,
             keep_readings: true,
@@ -956,7 +962,7 @@ mod outage {
                 .unwrap();
         let frames = truth["frames"].as_array().unwrap();
         let read = &summary.readings;
-        assert!(read.len() >= 10, "{} frames read", read.len());
+        assert!(read.len() >= 5, "{} frames read", read.len());
         // Each region read is the frame's true screen (the region is the screen with a margin).
         let on_screen = read
             .iter()

@@ -39,12 +39,14 @@ pub trait FrameSource: Send {
     fn describe(&self) -> String;
 }
 
-/// A recording fed at its own pace: each frame is handed over no sooner than its timestamp
-/// after the first call, as a live camera would deliver it. (When the consumer is slower than
-/// real time it is not waited for; frames are never dropped.)
+/// A recording fed at its own pace: each frame is handed over no sooner than its time after
+/// the first frame's, counted from when the first frame was handed over, as a live camera
+/// would deliver it. (When the consumer is slower than real time it is not waited for; frames
+/// are never dropped.)
 pub struct Paced {
     inner: Box<dyn FrameSource>,
-    started: Option<std::time::Instant>,
+    /// When the first frame was handed over, and its timestamp.
+    started: Option<(std::time::Instant, f64)>,
     stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
@@ -73,10 +75,12 @@ impl FrameSource for Paced {
         {
             return None;
         }
-        let started = *self.started.get_or_insert_with(std::time::Instant::now);
         let frame = self.inner.next_frame()?;
         if let Ok(f) = &frame {
-            let due = started + std::time::Duration::from_secs_f64(f.timestamp.max(0.0));
+            let (at, first) = *self
+                .started
+                .get_or_insert_with(|| (std::time::Instant::now(), f.timestamp));
+            let due = at + std::time::Duration::from_secs_f64((f.timestamp - first).max(0.0));
             let now = std::time::Instant::now();
             if due > now {
                 std::thread::sleep(due - now);
