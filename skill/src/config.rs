@@ -17,7 +17,7 @@
 //! hmi = "hmi.png"
 //!
 //! [reader]
-//! controller = "auto"             # or fanuc, haas, siemens, heidenhain, mazak, linuxcnc
+//! controller = "auto"             # or fanuc, haas, siemens, heidenhain, mazak, linuxcnc, dro
 //! min_hmi_width = 120             # screens narrower than this (pixels) are not read
 //! min_sharpness = 0.002           # crops blurrier than this are not read
 //! max_tcp_speed = 80.0            # mm/s; frames taken while the arm moves faster are not read

@@ -229,8 +229,8 @@ enum Command {
         /// Drop lines below this confidence.
         #[arg(long, default_value_t = 0.0)]
         min_confidence: f32,
-        /// Controller vocabulary: auto (the best fit), fanuc, haas, siemens, heidenhain, mazak
-        /// or linuxcnc.
+        /// Controller vocabulary: auto (the best fit), fanuc, haas, siemens, heidenhain, mazak,
+        /// linuxcnc or dro (seven-segment DRO panels).
         #[arg(long, default_value = "auto")]
         controller: String,
         /// A TOML file of your own words (a vocabulary, or a cell config with a [vocabulary]

@@ -27,7 +27,7 @@ pub struct Args {
     /// reads from, where the screen is large.
     #[arg(long)]
     pub hmi_at: Option<f64>,
-    /// Controller vocabulary: auto, fanuc, haas, siemens, heidenhain, mazak, linuxcnc.
+    /// Controller vocabulary: auto, fanuc, haas, siemens, heidenhain, mazak, linuxcnc, dro.
     #[arg(long, default_value = "auto")]
     pub vocabulary: String,
     /// The cell's name.

@@ -12,6 +12,7 @@ pub const BUNDLED: &[(&str, &str)] = &[
     ("heidenhain", include_str!("../../vocab/heidenhain.toml")),
     ("mazak", include_str!("../../vocab/mazak.toml")),
     ("linuxcnc", include_str!("../../vocab/linuxcnc.toml")),
+    ("dro", include_str!("../../vocab/dro.toml")),
 ];
 
 /// Field names a `[labels]` table may use.
@@ -325,7 +326,7 @@ mod tests {
     #[test]
     fn every_bundled_vocabulary_loads() {
         let all = Vocabulary::all_bundled().unwrap();
-        assert_eq!(all.len(), 6);
+        assert_eq!(all.len(), 7);
         for v in &all {
             assert!(!v.execution.is_empty(), "{}", v.family);
             assert!(!v.labels.is_empty(), "{}", v.family);

@@ -279,3 +279,40 @@ fn regions_say_what_a_line_is() {
     );
     assert!(f.fields.alarms.is_empty());
 }
+
+#[test]
+fn a_seven_segment_panel_is_read_with_the_dro_words() {
+    // The words of `tend synth-screen --style segment` and the cell simulator's DRO screens.
+    for (word, want) in [
+        ("RUN", Execution::Active),
+        ("HOLD", Execution::FeedHold),
+        ("STOP", Execution::Stopped),
+        ("END", Execution::ProgramCompleted),
+        ("ALARM", Execution::Alarm),
+        ("E-STOP", Execution::Emergency),
+        ("READY", Execution::Ready),
+    ] {
+        assert_eq!(
+            read("dro", &["X -261.745", "FEED 1414", "RPM 9977", word]).execution,
+            want,
+            "{word}"
+        );
+    }
+    let f = read("dro", &["FEED 1414", "RPM 9977"]);
+    assert_eq!(
+        (f.fields.feed, f.fields.spindle_speed),
+        (Some(1414.0), Some(9977.0))
+    );
+    // Chosen by itself among all the bundled families for such a screen.
+    let lines: Vec<TextLine> = ["X -261.745", "FEED 1414", "RPM 9977", "HOLD"]
+        .iter()
+        .enumerate()
+        .map(|(i, t)| line(t, 10.0, 40.0 * i as f32, 0.98))
+        .collect();
+    let all = Vocabulary::all_bundled().unwrap();
+    let f = read_fields(&lines, &all, &MatchOptions::default());
+    assert_eq!(
+        (f.controller.as_str(), f.execution),
+        ("dro", Execution::FeedHold)
+    );
+}
