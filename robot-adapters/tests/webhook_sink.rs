@@ -59,20 +59,7 @@ struct Server {
 impl Server {
     /// Answers from `script` in order, then 200.
     async fn start(script: Vec<Answer>) -> Server {
-        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let server = Server {
-            addr: listener.local_addr().unwrap(),
-            script: Arc::new(Mutex::new(script.into())),
-            received: Arc::default(),
-        };
-        let s = server.clone();
-        tokio::spawn(async move {
-            while let Ok((stream, _)) = listener.accept().await {
-                let s = s.clone();
-                tokio::spawn(async move { s.serve(stream).await });
-            }
-        });
-        server
+        Self::start_with(script, None).await
     }
 
     /// As [`Server::start`], over TLS with the test server certificate (for `localhost` and
@@ -96,7 +83,12 @@ impl Server {
             .with_no_client_auth()
             .with_single_cert(certs, key)
             .unwrap();
-        let acceptor = tokio_rustls::TlsAcceptor::from(Arc::new(tls));
+        Self::start_with(script, Some(tokio_rustls::TlsAcceptor::from(Arc::new(tls)))).await
+    }
+
+    /// Listens on loopback; each connection is served in plain or, with `tls`, after the
+    /// handshake.
+    async fn start_with(script: Vec<Answer>, tls: Option<tokio_rustls::TlsAcceptor>) -> Server {
         let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
         let server = Server {
             addr: listener.local_addr().unwrap(),
@@ -106,10 +98,15 @@ impl Server {
         let s = server.clone();
         tokio::spawn(async move {
             while let Ok((stream, _)) = listener.accept().await {
-                let (s, acceptor) = (s.clone(), acceptor.clone());
+                let (s, tls) = (s.clone(), tls.clone());
                 tokio::spawn(async move {
-                    if let Ok(stream) = acceptor.accept(stream).await {
-                        s.serve(stream).await;
+                    match tls {
+                        None => s.serve(stream).await,
+                        Some(tls) => {
+                            if let Ok(stream) = tls.accept(stream).await {
+                                s.serve(stream).await;
+                            }
+                        }
                     }
                 });
             }

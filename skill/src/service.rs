@@ -60,24 +60,23 @@ fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
     });
     let mqtt = optional(cfg, "mqtt", &mut errors, || {
         // The cell's name names the topics unless the table says otherwise.
-        let mut t = cfg.table.clone();
-        if let Some(toml::Value::Table(m)) = t.get_mut("mqtt") {
+        let text = edited(cfg, "mqtt", |m| {
             m.entry("cell")
                 .or_insert_with(|| toml::Value::String(cfg.name.clone()));
-        }
-        MqttConfig::from_toml(&toml::to_string(&t).unwrap_or_default(), &name)
+        });
+        MqttConfig::from_toml(&text, &name)
     });
     let webhook = optional(cfg, "webhook", &mut errors, || {
         // A relative ca_file is relative to the config's folder, as the templates are.
-        let mut t = cfg.table.clone();
-        if let Some(toml::Value::Table(m)) = t.get_mut("webhook")
-            && let Some(toml::Value::String(p)) = m.get_mut("ca_file")
-            && std::path::Path::new(p.as_str()).is_relative()
-        {
-            let dir = cfg.file.parent().unwrap_or(std::path::Path::new("."));
-            *p = dir.join(p.as_str()).display().to_string();
-        }
-        WebhookConfig::from_toml(&toml::to_string(&t).unwrap_or_default(), &name)
+        let text = edited(cfg, "webhook", |m| {
+            if let Some(toml::Value::String(p)) = m.get_mut("ca_file")
+                && std::path::Path::new(p.as_str()).is_relative()
+            {
+                let dir = cfg.file.parent().unwrap_or(std::path::Path::new("."));
+                *p = dir.join(p.as_str()).display().to_string();
+            }
+        });
+        WebhookConfig::from_toml(&text, &name)
     });
     if !errors.is_empty() {
         return Err(crate::config::problems_error(&name, &errors));
@@ -91,6 +90,15 @@ fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
 }
 
 use serde::Deserialize;
+
+/// The config's TOML text with its `key` table changed by `edit` (when it is a table).
+fn edited(cfg: &CellConfig, key: &str, edit: impl FnOnce(&mut toml::Table)) -> String {
+    let mut t = cfg.table.clone();
+    if let Some(toml::Value::Table(m)) = t.get_mut(key) {
+        edit(m);
+    }
+    toml::to_string(&t).unwrap_or_default()
+}
 
 /// A table that is present, parsed; its problems join the others.
 fn optional<T>(
