@@ -8,7 +8,8 @@
 //!    of its typical row count, so thin frame lines do not join bands). A band's vertical
 //!    projection splits it into fields at gaps wider than a multiple of the text height.
 //!    Every piece is cut again until nothing splits: panels, columns and tables come apart
-//!    into text lines.
+//!    into text lines. A tall piece that neither projection splits (broken panel borders put
+//!    a little ink in every row) is cut at the valleys of its horizontal projection.
 //! 3. Leaves that fail simple tests (height, width, ink density, strokes per column) are not
 //!    text and are dropped: frame lines, bars, plots and icons. The thresholds are measured on
 //!    rendered screens (see `hmi-reader/README.md`).
@@ -42,6 +43,11 @@ pub struct SegmentOptions {
     pub max_runs_per_column: f32,
     /// Mean ink runs per column at least this (a frame line or bar edge has exactly one).
     pub min_runs_per_column: f32,
+    /// In a piece of several lines with ink in every row, rows under this share of its busy
+    /// rows' count are gaps between lines.
+    pub valley_share: f32,
+    /// Ink density at most this for leaves under 8 px high.
+    pub max_density_small: f32,
 }
 
 impl Default for SegmentOptions {
@@ -51,12 +57,14 @@ impl Default for SegmentOptions {
             min_delta: 18,
             field_gap: 1.2,
             q_share: 0.04,
-            min_height: 6,
+            min_height: 5,
             max_height: 160,
             min_density: 0.15,
             max_density: 0.62,
             max_runs_per_column: 4.0,
             min_runs_per_column: 1.1,
+            valley_share: 0.15,
+            max_density_small: 0.72,
         }
     }
 }
@@ -387,7 +395,68 @@ fn cut(
         }
         return;
     }
+    // Neither projection has a gap. On a camera frame, the remnants of panel borders that noise
+    // broke up (too short to be removed as rules) can leave a few ink pixels in every row of a
+    // panel, and a piece of several lines that is not text would be dropped whole. In such a
+    // piece, rows far emptier than its busy ones are the gaps between lines.
+    if r.h() >= 3 * opts.min_height.max(2) && !is_text(&features(mask, r), opts) {
+        let bands = valley_bands(&rows, opts.valley_share);
+        if bands.len() > 1 {
+            for (a, b) in bands {
+                cut(
+                    mask,
+                    PixRect {
+                        y0: r.y0 + a,
+                        y1: r.y0 + b,
+                        ..r
+                    },
+                    opts,
+                    line_h,
+                    depth + 1,
+                    out,
+                );
+            }
+            return;
+        }
+    }
     out.push(r);
+}
+
+/// Bands of a projection with no empty row: runs of rows above `share` of its busy rows'
+/// count (the 75th percentile of the non-zero counts), each grown outward over the fainter rows
+/// next to it (ascenders, descenders, accents) by up to a third of its height, and never into
+/// a neighbour.
+fn valley_bands(counts: &[u32], share: f32) -> Vec<(u32, u32)> {
+    let mut nz: Vec<u32> = counts.iter().copied().filter(|&c| c > 0).collect();
+    if nz.is_empty() {
+        return Vec::new();
+    }
+    nz.sort_unstable();
+    let busy = nz[nz.len() * 3 / 4];
+    let q = (busy as f32 * share).floor() as u32;
+    let cores = runs_above(counts, q);
+    let n = counts.len() as u32;
+    let mut bands: Vec<(u32, u32)> = Vec::with_capacity(cores.len());
+    for (i, &(a, b)) in cores.iter().enumerate() {
+        let grow = (b - a).div_ceil(3);
+        // Halfway to the neighbours' cores, so that two bands never share a row.
+        let lo = if i == 0 {
+            0
+        } else {
+            (cores[i - 1].1 + a).div_ceil(2)
+        };
+        let hi = cores.get(i + 1).map_or(n, |next| (b + next.0) / 2);
+        let mut a2 = a;
+        while a2 > lo && a - a2 < grow && counts[(a2 - 1) as usize] > 0 {
+            a2 -= 1;
+        }
+        let mut b2 = b;
+        while b2 < hi && b2 - b < grow && counts[b2 as usize] > 0 {
+            b2 += 1;
+        }
+        bands.push((a2, b2));
+    }
+    bands
 }
 
 /// The leaf's features.
@@ -420,6 +489,16 @@ fn features(mask: &GrayImage, r: PixRect) -> LeafFeatures {
     }
 }
 
+/// The densest a text leaf may be: text a few pixels high (a camera's view of a screen) is
+/// blurred into blobs denser than larger text's strokes.
+fn max_density(height: u32, opts: &SegmentOptions) -> f32 {
+    if height < 8 {
+        opts.max_density_small
+    } else {
+        opts.max_density
+    }
+}
+
 /// The text tests.
 pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
     f.height >= opts.min_height
@@ -428,7 +507,7 @@ pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
         // A thin upright stroke alone is a frame line or a bar edge, not a character.
         && (f.width as f32) >= 0.15 * f.height as f32
         && f.density >= opts.min_density
-        && f.density <= opts.max_density
+        && f.density <= max_density(f.height, opts)
         && f.runs_per_column <= opts.max_runs_per_column
         && f.runs_per_column >= opts.min_runs_per_column
 }
@@ -495,6 +574,50 @@ mod tests {
         let lines = segment_lines(&img, &SegmentOptions::default());
         assert_eq!(lines.len(), 1, "{lines:?}");
         assert!(lines[0].x >= 39.0 && lines[0].x <= 41.0);
+    }
+
+    #[test]
+    fn a_broken_border_in_every_row_does_not_glue_a_panel_into_one_piece() {
+        // A camera's view of a panel: its left border is broken into dashes too short to be
+        // cleared as rules, and two of them side by side put ink in every row.
+        let mut img = blank(300, 130, 230);
+        for y in 0..130 {
+            let x = if (y / 12) % 2 == 0 { 5 } else { 8 };
+            img.put_pixel(x, y, Luma([0]));
+        }
+        for row in 0..5 {
+            fake_text(&mut img, 40, 10 + row * 24, 12, 10, 0);
+        }
+        let lines = segment_lines(&img, &SegmentOptions::default());
+        assert_eq!(lines.len(), 5, "{lines:?}");
+        for (i, l) in lines.iter().enumerate() {
+            assert!((39.0..=41.0).contains(&l.x), "{l:?}");
+            let top = 10.0 + 24.0 * i as f32;
+            assert!(
+                (l.y - top).abs() <= 1.0 && (9.0..=13.0).contains(&l.h),
+                "{l:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn camera_sized_words_are_text() {
+        // `IDLE` 5 px high, as a camera 2 m away sees a status bar: blurred into a dense blob.
+        let f = LeafFeatures {
+            height: 5,
+            width: 15,
+            density: 0.63,
+            runs_per_column: 1.33,
+        };
+        assert!(is_text(&f, &SegmentOptions::default()));
+        // A filled bar of that height is not.
+        let bar = LeafFeatures {
+            height: 5,
+            width: 60,
+            density: 0.97,
+            runs_per_column: 1.0,
+        };
+        assert!(!is_text(&bar, &SegmentOptions::default()));
     }
 
     #[test]
