@@ -78,7 +78,10 @@ pub enum Item {
     /// An O-word with a control keyword (`o100 sub`, `o<loop> while [#1 LT 3]`).
     OWord(OWord),
     /// A Fanuc/Haas program number (`O1234`), written alone at the start of a program.
-    ProgramNumber(u64),
+    ProgramNumber {
+        /// The number.
+        number: u64,
+    },
     /// A Fanuc/Haas custom macro statement (`IF [...] GOTO 10`, `WHILE [...] DO1`, `END1`).
     Macro(Macro),
     /// A comment.

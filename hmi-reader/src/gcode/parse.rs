@@ -388,7 +388,7 @@ impl<'a> Parser<'a> {
             if let (OName::Number(n), true) = (&name, first)
                 && next_is_word
             {
-                return Ok(Item::ProgramNumber(*n));
+                return Ok(Item::ProgramNumber { number: *n });
             }
             return Err(self.err(
                 kw_at,

@@ -39,7 +39,7 @@ impl Display for Item {
             Item::Word(w) => write!(f, "{}{}", w.letter, w.value),
             Item::Assign { param, value } => write!(f, "#{param}={value}"),
             Item::OWord(o) => write!(f, "{o}"),
-            Item::ProgramNumber(n) => write!(f, "O{n}"),
+            Item::ProgramNumber { number } => write!(f, "O{number}"),
             Item::Macro(m) => write!(f, "{m}"),
             Item::Comment(c) => match c.style {
                 CommentStyle::Paren => write!(f, "({})", c.text),

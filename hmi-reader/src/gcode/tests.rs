@@ -12,7 +12,7 @@ fn the_fixture_parses_and_prints_back_to_the_same_tree() {
     let again = parse_program(&p.to_string()).unwrap();
     assert_eq!(again, p);
     assert!(p.blocks[0].tape_mark);
-    assert_eq!(p.blocks[1].items[0], Item::ProgramNumber(1234));
+    assert_eq!(p.blocks[1].items[0], Item::ProgramNumber { number: 1234 });
     assert!(p.blocks[7].block_delete);
     assert_eq!(p.blocks[7].line_number(), Some(30));
     let named = &p.blocks[27];
@@ -21,6 +21,23 @@ fn the_fixture_parses_and_prints_back_to_the_same_tree() {
     };
     assert_eq!(o.name, OName::Named("namedsub".into()));
     assert_eq!(o.keyword, OKeyword::Call);
+}
+
+#[test]
+fn every_item_of_the_fixture_serialises_to_json() {
+    // `tend read-hmi --json` prints each program block's items; an item serde cannot write
+    // (an integer inside an internally tagged variant) made it panic on `O1234`.
+    let p = parse_program(FIXTURE).unwrap();
+    for b in &p.blocks {
+        for item in &b.items {
+            let v = serde_json::to_value(item);
+            assert!(v.is_ok(), "{item:?}: {v:?}");
+        }
+    }
+    assert_eq!(
+        serde_json::to_value(&p.blocks[1].items[0]).unwrap(),
+        serde_json::json!({"kind": "program_number", "number": 1234})
+    );
 }
 
 #[test]

@@ -187,7 +187,7 @@ fn as_block(text: &str, o: &MatchOptions) -> Option<Repair> {
     let words = r.block.words().count();
     let strong = r.block.items.iter().any(|i| match i {
         Item::Word(w) => "GMNT".contains(w.letter),
-        Item::OWord(_) | Item::Macro(_) | Item::Assign { .. } | Item::ProgramNumber(_) => true,
+        Item::OWord(_) | Item::Macro(_) | Item::Assign { .. } | Item::ProgramNumber { .. } => true,
         Item::Comment(_) => false,
     });
     (r.score >= o.min_block_score && (strong || words >= 2)).then_some(r)
@@ -359,7 +359,7 @@ fn read_with(
 
 /// `O1234 N00010` (Fanuc's program and sequence number): the program and the line number.
 fn header(c: &mut Ctx<'_>, i: usize, b: &Block) -> bool {
-    let Some(Item::ProgramNumber(p)) = b.items.first() else {
+    let Some(Item::ProgramNumber { number: p }) = b.items.first() else {
         return false;
     };
     let rest: Vec<&Item> = b.items[1..]
