@@ -28,5 +28,5 @@ pub use error::ReaderError;
 pub use geometry::BBox;
 pub use line_input::{INPUT_HEIGHT, LineInput, MAX_WIDTH, prepare_line};
 pub use reader::Rectify;
-pub use reader::{HmiReading, ReadOptions, Reader, TextLine};
+pub use reader::{HmiReading, ReadOptions, Reader, SMALL_TEXT_BELOW, TextLine};
 pub use recognizer::{ALPHABET, Decoder, Recognizer};

@@ -81,23 +81,48 @@ pub struct ReadOptions {
 #[derive(Debug, Clone)]
 pub struct Reader {
     recognizer: Recognizer,
+    /// A recogniser for small text, and the ink height (px) under which a line goes to it.
+    small: Option<(Recognizer, f32)>,
 }
+
+/// Lines whose ink is under this many pixels high go to the small-text model, which was
+/// fine-tuned on text drawn 5.5–9 px high (font size) as a camera sees it. Measured in
+/// BENCHMARKS.md: on clean held-out lines the general model is as good or better down to
+/// 9 px crops, on camera-sized lines the small one is far better.
+pub const SMALL_TEXT_BELOW: f32 = 8.0;
 
 /// Margins around a segmented line's ink box, as shares of its height (what training used).
 const MARGIN_V: f32 = 0.15;
 const MARGIN_H: f32 = 0.35;
 
 impl Reader {
-    /// A reader with the bundled model.
+    /// A reader with the bundled models: `crnn.onnx`, and `crnn_small.onnx` for lines whose
+    /// ink is under [`SMALL_TEXT_BELOW`] pixels high.
     pub fn bundled() -> Result<Self, ReaderError> {
-        Ok(Self {
-            recognizer: Recognizer::bundled()?,
-        })
+        Ok(Self::new(Recognizer::bundled()?)
+            .with_small(Recognizer::bundled_small()?, SMALL_TEXT_BELOW))
     }
 
-    /// A reader with the given recogniser.
+    /// A reader with the given recogniser for every line.
     pub fn new(recognizer: Recognizer) -> Self {
-        Self { recognizer }
+        Self {
+            recognizer,
+            small: None,
+        }
+    }
+
+    /// Lines whose ink is under `below_px` high go to `small` instead.
+    pub fn with_small(mut self, small: Recognizer, below_px: f32) -> Self {
+        self.small = Some((small, below_px));
+        self
+    }
+
+    /// The recogniser for a line whose ink is `ink_h` pixels high.
+    fn recognizer_for(&self, ink_h: f32) -> &Recognizer {
+        match &self.small {
+            Some((small, below)) if ink_h < *below => small,
+            _ => &self.recognizer,
+        }
     }
 
     /// The recogniser.
@@ -126,8 +151,13 @@ impl Reader {
         let view = rect.as_ref().map_or(img, |r| &r.image);
         let gray = to_gray(view);
         let boxes = segment_lines(&gray, &opts.segment);
-        let crops: Vec<(BBox, GrayImage)> =
-            boxes.iter().map(|b| crop_with_margin(&gray, *b)).collect();
+        let crops: Vec<(BBox, GrayImage, f32)> = boxes
+            .iter()
+            .map(|b| {
+                let (b, crop) = crop_with_margin(&gray, *b);
+                (b, crop, b.h)
+            })
+            .collect();
         let mut lines = self.recognize_all(&crops, opts)?;
         lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         // Fields first, in the screen's own coordinates (where the vocabularies' regions are).
@@ -150,7 +180,10 @@ impl Reader {
         check_size(img)?;
         let gray = to_gray(img);
         let bbox = BBox::new(0.0, 0.0, img.width() as f32, img.height() as f32);
-        let mut lines = self.recognize_all(&[(bbox, gray)], opts)?;
+        // A crop holds the line with margins; its ink is about the height a cut line's box
+        // would have (the margins the reader adds, MARGIN_V each side).
+        let ink_h = img.height() as f32 / (1.0 + 2.0 * MARGIN_V);
+        let mut lines = self.recognize_all(&[(bbox, gray, ink_h)], opts)?;
         lines.pop().ok_or_else(|| ReaderError::Image {
             what: "line".into(),
             detail: "nothing recognised".into(),
@@ -159,7 +192,7 @@ impl Reader {
 
     fn recognize_all(
         &self,
-        crops: &[(BBox, GrayImage)],
+        crops: &[(BBox, GrayImage, f32)],
         opts: &ReadOptions,
     ) -> Result<Vec<TextLine>, ReaderError> {
         let threads = match opts.threads {
@@ -169,9 +202,11 @@ impl Reader {
             n => n,
         }
         .min(crops.len().max(1));
-        let one = |(bbox, crop): &(BBox, GrayImage)| -> Result<TextLine, ReaderError> {
+        let one = |(bbox, crop, ink_h): &(BBox, GrayImage, f32)| -> Result<TextLine, ReaderError> {
             let input = prepare_line(crop);
-            let rec = self.recognizer.recognize(&input, opts.decoder)?;
+            let rec = self
+                .recognizer_for(*ink_h)
+                .recognize(&input, opts.decoder)?;
             let raw = rec.text();
             let chars: Vec<(char, f32)> =
                 rec.chars.iter().map(|(c, d)| (*c, d.confidence)).collect();
@@ -255,4 +290,28 @@ fn crop_with_margin(gray: &GrayImage, b: BBox) -> (BBox, GrayImage) {
     )
     .to_image();
     (b, crop)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_under_the_small_text_height_go_to_the_small_text_model() {
+        let r = Reader::bundled().unwrap();
+        let (small, below) = r.small.as_ref().unwrap();
+        assert_eq!(*below, SMALL_TEXT_BELOW);
+        assert!(std::ptr::eq(
+            r.recognizer_for(SMALL_TEXT_BELOW - 0.5),
+            small
+        ));
+        assert!(std::ptr::eq(
+            r.recognizer_for(SMALL_TEXT_BELOW),
+            &r.recognizer
+        ));
+        assert!(std::ptr::eq(r.recognizer_for(40.0), &r.recognizer));
+        // A reader given one model reads every line with it.
+        let one = Reader::new(Recognizer::bundled().unwrap());
+        assert!(std::ptr::eq(one.recognizer_for(3.0), &one.recognizer));
+    }
 }

@@ -13,6 +13,8 @@ pub const ALPHABET: &str = " !\"#$%&'()*+,-./0123456789:;<=>?@ABCDEFGHIJKLMNOPQR
 
 const BUNDLED_MODEL: &[u8] = include_bytes!("../models/crnn.onnx");
 const BUNDLED_CARD: &str = include_str!("../models/crnn.json");
+const BUNDLED_SMALL_MODEL: &[u8] = include_bytes!("../models/crnn_small.onnx");
+const BUNDLED_SMALL_CARD: &str = include_str!("../models/crnn_small.json");
 
 /// The parts of the model card the runtime needs.
 #[derive(Debug, Clone, Deserialize)]
@@ -83,12 +85,21 @@ impl Recognized {
 impl Recognizer {
     /// The model bundled with this crate (`hmi-reader/models/crnn.onnx`).
     pub fn bundled() -> Result<Self, ReaderError> {
-        let card: ModelCard =
-            serde_json::from_str(BUNDLED_CARD).map_err(|e| ReaderError::Card {
-                path: "hmi-reader/models/crnn.json (bundled)".into(),
-                detail: e.to_string(),
-            })?;
-        Self::from_bytes(BUNDLED_MODEL, card)
+        Self::bundled_named(BUNDLED_MODEL, BUNDLED_CARD, "crnn.json")
+    }
+
+    /// The bundled model for small text (`hmi-reader/models/crnn_small.onnx`): the same network
+    /// fine-tuned on lines drawn 5.5–9 px high, as a camera sees a screen across a cell.
+    pub fn bundled_small() -> Result<Self, ReaderError> {
+        Self::bundled_named(BUNDLED_SMALL_MODEL, BUNDLED_SMALL_CARD, "crnn_small.json")
+    }
+
+    fn bundled_named(onnx: &[u8], card: &str, name: &str) -> Result<Self, ReaderError> {
+        let card: ModelCard = serde_json::from_str(card).map_err(|e| ReaderError::Card {
+            path: format!("hmi-reader/models/{name} (bundled)"),
+            detail: e.to_string(),
+        })?;
+        Self::from_bytes(onnx, card)
     }
 
     /// A model from an ONNX file and its card (`crnn.json` beside `crnn.onnx`).

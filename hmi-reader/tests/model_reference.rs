@@ -1,4 +1,4 @@
-//! The committed model against the reference outputs PyTorch saved at export time: a broken
+//! The committed models against the reference outputs PyTorch saved at export time: a broken
 //! export, a tract upgrade that changes results, or a model/card mismatch fails here.
 
 use hmi_reader::{Decoder, LineInput, Recognizer};
@@ -6,8 +6,22 @@ use serde_json::Value;
 
 #[test]
 fn bundled_model_matches_pytorch_reference_outputs() {
-    let refs: Value = serde_json::from_str(include_str!("../models/crnn.reference.json")).unwrap();
-    let rec = Recognizer::bundled().unwrap();
+    check(
+        &Recognizer::bundled().unwrap(),
+        include_str!("../models/crnn.reference.json"),
+    );
+}
+
+#[test]
+fn bundled_small_text_model_matches_pytorch_reference_outputs() {
+    check(
+        &Recognizer::bundled_small().unwrap(),
+        include_str!("../models/crnn_small.reference.json"),
+    );
+}
+
+fn check(rec: &Recognizer, reference: &str) {
+    let refs: Value = serde_json::from_str(reference).unwrap();
     let list = refs["references"].as_array().unwrap();
     assert!(!list.is_empty());
     for r in list {

@@ -32,6 +32,17 @@ def read_shard(path):
     return images, texts
 
 
+def write_shard(path, images, texts):
+    """Writes images ([32, W] uint8 arrays) and texts in the format read_shard reads."""
+    with open(path, "wb") as f:
+        f.write(MAGIC)
+        for im, t in zip(images, texts):
+            b = t.encode("utf-8")
+            f.write(struct.pack("<HH", im.shape[1], len(b)))
+            f.write(b)
+            f.write(np.ascontiguousarray(im, dtype=np.uint8).tobytes())
+
+
 def encode(text):
     return [ALPHABET.index(c) + 1 for c in text if c in ALPHABET]
 

@@ -27,6 +27,10 @@ def main():
     ap.add_argument("--data", default="data")
     ap.add_argument("--out", default="../models")
     ap.add_argument("--name", default="crnn")
+    ap.add_argument("--camera-heldout", default=None,
+                    help="also measure on this shard of camera-size held-out lines (card: heldout_camera)")
+    ap.add_argument("--training-data", default=None, help="the card's training.data text, when not the default")
+    ap.add_argument("--role", default=None, help="the card's role: which lines the reader gives this model")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     net = CRNN()
@@ -42,20 +46,28 @@ def main():
                       dynamic_axes={"image": {3: "W"}, "probs": {0: "T"}})
 
     sess = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
-    images, texts = read_shard(os.path.join(args.data, "heldout.bin"))
-    errors = chars = exact = 0
-    t0 = time.time()
-    for im, t in zip(images, texts):
-        inp = ((im.astype(np.float32) / 255.0 - 0.5) / 0.5)[None, None]
-        probs = sess.run(None, {"image": inp})[0]
-        pred = decode_greedy(probs.argmax(1))
-        errors += levenshtein(pred, t)
-        chars += len(t)
-        exact += pred == t
-    heldout = {"lines": len(texts), "cer": errors / max(chars, 1), "exact": exact / max(len(texts), 1),
-               "decoder": "greedy", "runtime": "onnxruntime " + ort.__version__,
-               "seconds": round(time.time() - t0, 1)}
+
+    def measure(path):
+        images, texts = read_shard(path)
+        errors = chars = exact = 0
+        t0 = time.time()
+        for im, t in zip(images, texts):
+            inp = ((im.astype(np.float32) / 255.0 - 0.5) / 0.5)[None, None]
+            probs = sess.run(None, {"image": inp})[0]
+            pred = decode_greedy(probs.argmax(1))
+            errors += levenshtein(pred, t)
+            chars += len(t)
+            exact += pred == t
+        return images, texts, {"lines": len(texts), "cer": errors / max(chars, 1), "exact": exact / max(len(texts), 1),
+                               "decoder": "greedy", "runtime": "onnxruntime " + ort.__version__,
+                               "seconds": round(time.time() - t0, 1)}
+
+    images, texts, heldout = measure(os.path.join(args.data, "heldout.bin"))
     print("heldout", heldout)
+    camera = None
+    if args.camera_heldout:
+        camera = measure(args.camera_heldout)[2]
+        print("heldout_camera", camera)
 
     # Reference pairs: two held-out lines of different widths, outputs from PyTorch.
     refs = []
@@ -89,7 +101,7 @@ def main():
         "normalisation": {"mean": 0.5, "std": 0.5, "formula": "(x / 255 - mean) / std"},
         "alphabet": ALPHABET,
         "training": {
-            "data": "synthetic lines from `tend synth-lines --split train` (hmi-synth): training fonts, "
+            "data": args.training_data or "synthetic lines from `tend synth-lines --split train` (hmi-synth): training fonts, "
                     "training texts (G-code from the LinuxCNC nc_files corpus and generated blocks, status and "
                     "alarm wording of Fanuc/Haas/Siemens/Heidenhain/Mazak/LinuxCNC, DRO values, labels, random "
                     "strings), seeds 1-8; camera degradations (perspective, blur, noise, JPEG, moire, glare, "
@@ -103,6 +115,10 @@ def main():
         "heldout": dict(heldout, data="`tend synth-lines --split heldout --seed 2000 --count 3000`: held-out fonts "
                         "(LiberationSans-Regular, DejaVuSansCondensed-Bold, LiberationMono-Bold, NotoMono-Regular, "
                         "Inconsolata, DSEG7Modern, DSEG14Modern), held-out texts (hash split), unseen seed"),
+        **({"heldout_camera": dict(camera, data="`tend synth-lines --split heldout --seed 2002 --count 2000 "
+                                    "--camera-share 1`: the held-out fonts and texts drawn with text 5.5-9 px high, "
+                                    "degraded at that size and enlarged again")} if camera else {}),
+        **({"role": args.role} if args.role else {}),
         "exported_from_commit": commit,
         "exported_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

@@ -220,7 +220,8 @@ enum Command {
         /// The screen's corners x1,y1,...,x4,y4 (TL, TR, BR, BL) instead of finding them.
         #[arg(long)]
         quad: Option<String>,
-        /// A recogniser ONNX file (with its .json card beside it) instead of the bundled one.
+        /// A recogniser ONNX file (with its .json card beside it) for every line, instead of the
+        /// bundled two (crnn.onnx, and crnn_small.onnx for text under 8 px high).
         #[arg(long)]
         model: Option<PathBuf>,
         /// Recognition threads (0 = one per core).

@@ -119,13 +119,13 @@ pub fn run(a: Args) -> Result<bool> {
         bail!("no images given: tend read-hmi [--json] [--single-line] IMAGE...");
     }
     let opts = options(&a)?;
-    let recognizer = match &a.model {
-        Some(p) => {
-            Recognizer::from_file(p).with_context(|| format!("loading model {}", p.display()))?
-        }
-        None => Recognizer::bundled().context("loading the bundled model")?,
+    // A model of the user's reads every line; the bundled ones split lines by text size.
+    let reader = match &a.model {
+        Some(p) => Reader::new(
+            Recognizer::from_file(p).with_context(|| format!("loading model {}", p.display()))?,
+        ),
+        None => Reader::bundled().context("loading the bundled models")?,
     };
-    let reader = Reader::new(recognizer);
     let mut all_ok = true;
     let cfg = FusionConfig::default();
     let problems = cfg.problems();
