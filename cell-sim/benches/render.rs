@@ -37,6 +37,7 @@ fn main() {
         seconds: 10.0,
         machines: 4,
         quality: 80,
+        look_alikes: false,
     };
     let n = params.frame_count();
     let out = std::env::temp_dir().join(format!("tend-render-bench-{}", std::process::id()));

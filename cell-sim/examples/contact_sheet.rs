@@ -31,6 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             seconds: 12.0,
             machines: 4,
             quality: 85,
+            look_alikes: false,
         };
         let mut r = Renderer::new(params.clone())?;
         for (col, m) in moments.iter().enumerate() {

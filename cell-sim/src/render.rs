@@ -36,6 +36,10 @@ pub struct RecordParams {
     pub machines: usize,
     /// JPEG quality of the MJPEG frames (1–100).
     pub quality: u8,
+    /// Every machine shares the target's livery and brand, differing only in size, model name
+    /// and screen style (the distractors preset always does; other presets in 30 % of seeds).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub look_alikes: bool,
 }
 
 impl RecordParams {
@@ -110,7 +114,9 @@ impl Renderer {
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         let count = params.machines;
         let target = rng.random_range(0..count);
-        let similar = matches!(params.preset, Preset::Distractors) || rng.random_bool(0.3);
+        // The draw is made whatever the flag, so that a seed's other choices stay the same.
+        let drawn = rng.random_bool(0.3);
+        let similar = matches!(params.preset, Preset::Distractors) || drawn || params.look_alikes;
         let scene = Scene::build(&mut rng, count, target, similar)?;
         let path = CameraPath::new(&mut rng, &scene, params.preset, params.seconds);
         let timelines = scene

@@ -39,6 +39,7 @@ fn the_bundled_demo_is_small_decodes_and_regenerates_from_its_manifest() {
         seconds: p["seconds"].as_f64().unwrap(),
         machines: p["machines"].as_u64().unwrap() as usize,
         quality: p["quality"].as_u64().unwrap() as u8,
+        look_alikes: false,
     };
 
     // Every frame decodes in pure Rust.

@@ -15,6 +15,7 @@ fn params(preset: Preset, seed: u64) -> RecordParams {
         seconds: 4.0,
         machines: 3,
         quality: 80,
+        look_alikes: false,
     }
 }
 

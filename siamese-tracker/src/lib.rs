@@ -169,6 +169,16 @@ impl Gray {
         r0 * (1.0 - fy) + r1 * fy
     }
 
+    /// The window `r` at its own size (rounded; at least 1×1).
+    pub fn window(&self, r: Rect) -> Gray {
+        let (w, h) = ((r.w.round() as usize).max(1), (r.h.round() as usize).max(1));
+        Gray {
+            width: w as u32,
+            height: h as u32,
+            data: self.resample(r, w, h),
+        }
+    }
+
     /// The window `r` of the frame resampled to `w × h` (area-averaged when shrinking, so that
     /// small working copies do not alias). Outside the frame the border pixels repeat.
     pub fn resample(&self, r: Rect, w: usize, h: usize) -> Vec<f32> {

@@ -33,6 +33,9 @@ pub struct NccConfig {
     /// something else (the updated template followed it); after `lost_after` such frames the
     /// target is Lost and the template is reset.
     pub drift_threshold: f32,
+    /// Weight of the look-alike penalty in a re-detection: a place scores its correlation with
+    /// the target minus this times its best correlation with a look-alike.
+    pub look_alike_weight: f32,
 }
 
 impl Default for NccConfig {
@@ -47,6 +50,7 @@ impl Default for NccConfig {
             update_rate: 0.08,
             redetect_threshold: 0.6,
             drift_threshold: 0.3,
+            look_alike_weight: 0.5,
         }
     }
 }
@@ -72,6 +76,10 @@ pub struct NccTracker {
     /// Correlation of the box with the set-up template (the drift check's measure).
     likeness: f32,
     initialised: bool,
+    /// Templates (normalised, at the template's size) of look-alikes of the target: machines of
+    /// the same livery beside it. A re-detection prefers the place that looks more like the
+    /// target than like any of them (DaSiamRPN's distractor-aware score).
+    look_alikes: Vec<Vec<f32>>,
 }
 
 impl NccTracker {
@@ -91,6 +99,7 @@ impl NccTracker {
             score: 0.0,
             likeness: 0.0,
             initialised: false,
+            look_alikes: Vec::new(),
         }
     }
 
@@ -125,6 +134,111 @@ impl NccTracker {
         let (c, x, y) = best_ncc(&img, ww, wh, tmpl, self.tw, self.th)?;
         let rect = Rect::new(win.x + x as f32 / s, win.y + y as f32 / s, bw, bh);
         Some((c, rect))
+    }
+
+    /// Like [`NccTracker::search`], but the best `k` places at least half a box apart.
+    fn search_top(
+        &self,
+        frame: &Gray,
+        tmpl: &[f32],
+        region: Rect,
+        bw: f32,
+        k: usize,
+    ) -> Vec<(f32, Rect)> {
+        let bh = bw / self.aspect;
+        let s = self.tw as f32 / bw;
+        let win = Rect::new(
+            region.x - bw / 2.0,
+            region.y - bh / 2.0,
+            region.w + bw,
+            region.h + bh,
+        );
+        let ww = (win.w * s).round() as usize;
+        let wh = (win.h * s).round() as usize;
+        if ww < self.tw || wh < self.th || ww * wh > 4_000_000 {
+            return Vec::new();
+        }
+        let img = frame.resample(win, ww, wh);
+        top_ncc(&img, ww, wh, tmpl, self.tw, self.th, k)
+            .into_iter()
+            .map(|(c, x, y)| {
+                (
+                    c,
+                    Rect::new(win.x + x as f32 / s, win.y + y as f32 / s, bw, bh),
+                )
+            })
+            .collect()
+    }
+
+    /// Sets the look-alikes' appearance: crops of machines that look like the target (the
+    /// same livery beside it), each resampled to the template's size. Call after `init`.
+    pub fn set_look_alikes(&mut self, crops: &[Gray]) {
+        self.look_alikes = crops
+            .iter()
+            .filter(|c| c.width >= 4 && c.height >= 4)
+            .map(|c| {
+                let mut t = c.resample(
+                    Rect::new(0.0, 0.0, c.width as f32, c.height as f32),
+                    self.tw,
+                    self.th,
+                );
+                normalise(&mut t);
+                t
+            })
+            .collect();
+    }
+
+    /// Places in `frame` that look like the target set up at `target` (correlation with its
+    /// template at least `min_score`, within a factor 1.25 of its size) and do not overlap it:
+    /// the look-alikes to give [`NccTracker::set_look_alikes`]. At most `max`, best first.
+    pub fn find_look_alikes(
+        &self,
+        frame: &Gray,
+        target: Rect,
+        min_score: f32,
+        max: usize,
+    ) -> Vec<(f32, Rect)> {
+        if !self.initialised {
+            return Vec::new();
+        }
+        let (fw, fh) = (frame.width as f32, frame.height as f32);
+        let mut found: Vec<(f32, Rect)> = Vec::new();
+        for k in [1.0 / 1.25, 1.0 / 1.12, 1.0, 1.12, 1.25] {
+            let bw = target.w * k;
+            let bh = bw / self.aspect;
+            if bw > fw || bh > fh {
+                continue;
+            }
+            let region = Rect::new(bw / 2.0, bh / 2.0, fw - bw, fh - bh);
+            found.extend(
+                self.search_top(frame, &self.first, region, bw, max + 2)
+                    .into_iter()
+                    .filter(|(c, r)| *c >= min_score && r.iou(&target) < 0.1),
+            );
+        }
+        found.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut out: Vec<(f32, Rect)> = Vec::new();
+        for (c, r) in found {
+            if out.len() < max && out.iter().all(|(_, o)| o.iou(&r) < 0.3) {
+                out.push((c, r));
+            }
+        }
+        out
+    }
+
+    /// `look_alike_weight` times the box's best correlation with a look-alike (0 with none).
+    fn look_alike_penalty(&self, frame: &Gray, r: Rect) -> f32 {
+        if self.look_alikes.is_empty() {
+            return 0.0;
+        }
+        let mut p = frame.resample(r, self.tw, self.th);
+        normalise(&mut p);
+        let most = self
+            .look_alikes
+            .iter()
+            .map(|t| dot8(&p, t))
+            .fold(f32::MIN, f32::max);
+        self.cfg.look_alike_weight * most.max(0.0)
     }
 
     fn template_at(&self, frame: &Gray, r: Rect) -> Vec<f32> {
@@ -264,13 +378,22 @@ impl Tracker for NccTracker {
             normalise(&mut t);
             t
         };
+        // With look-alikes known, the best place of a width may be one of them: the best few
+        // of every width go on to the fine pass.
+        let per_width = if self.look_alikes.is_empty() {
+            1
+        } else {
+            1 + self.look_alikes.len().min(4)
+        };
         let mut candidates: Vec<(f32, Rect)> = Vec::new();
         let mut bw = fw * 0.06;
         while bw <= fw * 0.95 && bw / self.aspect <= fh * 0.98 {
             let bh = bw / self.aspect;
             let region = Rect::new(bw / 2.0, bh / 2.0, fw - bw, fh - bh);
-            if let Some(c) = coarse.search(frame, &first, region, bw) {
-                candidates.push(c);
+            if per_width == 1 {
+                candidates.extend(coarse.search(frame, &first, region, bw));
+            } else {
+                candidates.extend(coarse.search_top(frame, &first, region, bw, per_width));
             }
             bw *= 1.25;
         }
@@ -278,19 +401,21 @@ impl Tracker for NccTracker {
         // Fine pass around the best place of every width that matched at all, with the full
         // template, at three scales. Parts of a target often look like the whole at a smaller
         // size (the panels of a screen) and win the coarse pass, so every width gets its chance.
-        let mut best: Option<(f32, Rect)> = None;
+        // A place is ranked by its correlation with the target, less the look-alike penalty.
+        let mut best: Option<(f32, f32, Rect)> = None;
         for (_, r) in candidates.into_iter().filter(|c| c.0 > 0.2) {
             let (cx, cy) = r.centre();
             let region = Rect::new(cx - r.w * 0.15, cy - r.h * 0.15, r.w * 0.3, r.h * 0.3);
             for k in [1.0 / 1.12, 1.0, 1.12] {
-                if let Some((c, b)) = self.search(frame, &self.first, region, r.w * k)
-                    && best.is_none_or(|(bc, _)| c > bc)
-                {
-                    best = Some((c, b));
+                if let Some((c, b)) = self.search(frame, &self.first, region, r.w * k) {
+                    let rank = c - self.look_alike_penalty(frame, b);
+                    if best.is_none_or(|(br, _, _)| rank > br) {
+                        best = Some((rank, c, b));
+                    }
                 }
             }
         }
-        let (c, b) = best?;
+        let (_, c, b) = best?;
         if c < self.cfg.redetect_threshold {
             return None;
         }
@@ -376,6 +501,21 @@ fn best_ncc(
     tw: usize,
     th: usize,
 ) -> Option<(f32, usize, usize)> {
+    let map = ncc_map(img, iw, ih, t, tw, th)?;
+    let mw = iw - tw + 1;
+    let mut best: Option<(f32, usize, usize)> = None;
+    for (i, &c) in map.iter().enumerate() {
+        if c.is_finite() && best.is_none_or(|(bc, _, _)| c > bc) {
+            best = Some((c, i % mw, i / mw));
+        }
+    }
+    best
+}
+
+/// The normalised cross-correlation of a normalised template at every position of an image,
+/// row-major over the `(iw - tw + 1) × (ih - th + 1)` top-left corners; `-inf` where the window
+/// is flat.
+fn ncc_map(img: &[f32], iw: usize, ih: usize, t: &[f32], tw: usize, th: usize) -> Option<Vec<f32>> {
     if iw < tw || ih < th {
         return None;
     }
@@ -395,7 +535,8 @@ fn best_ncc(
         }
     }
     let n = (tw * th) as f64;
-    let mut best: Option<(f32, usize, usize)> = None;
+    let mw = iw - tw + 1;
+    let mut map = vec![f32::NEG_INFINITY; mw * (ih - th + 1)];
     for y in 0..=ih - th {
         for x in 0..=iw - tw {
             let a = y * stride + x;
@@ -414,13 +555,45 @@ fn best_ncc(
                 let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
                 dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
             }
-            let c = (dot as f64 / var.sqrt()) as f32;
-            if best.is_none_or(|(bc, _, _)| c > bc) {
-                best = Some((c, x, y));
+            map[y * mw + x] = (dot as f64 / var.sqrt()) as f32;
+        }
+    }
+    Some(map)
+}
+
+/// The best `k` local maxima of the correlation, each at least half a template from the
+/// better ones: (correlation, x, y).
+fn top_ncc(
+    img: &[f32],
+    iw: usize,
+    ih: usize,
+    t: &[f32],
+    tw: usize,
+    th: usize,
+    k: usize,
+) -> Vec<(f32, usize, usize)> {
+    let Some(map) = ncc_map(img, iw, ih, t, tw, th) else {
+        return Vec::new();
+    };
+    let (mw, mh) = (iw - tw + 1, ih - th + 1);
+    let mut order: Vec<usize> = (0..map.len()).filter(|&i| map[i].is_finite()).collect();
+    order.sort_by(|&a, &b| map[b].total_cmp(&map[a]));
+    let (sx, sy) = (tw / 2, th / 2);
+    let mut out: Vec<(f32, usize, usize)> = Vec::new();
+    for i in order {
+        let (x, y) = (i % mw, i / mw);
+        if out
+            .iter()
+            .all(|&(_, ox, oy)| ox.abs_diff(x) > sx || oy.abs_diff(y) > sy)
+        {
+            out.push((map[i], x, y));
+            if out.len() == k {
+                break;
             }
         }
     }
-    best
+    debug_assert!(out.iter().all(|&(_, x, y)| x < mw && y < mh));
+    out
 }
 
 #[cfg(test)]
@@ -456,6 +629,64 @@ mod tests {
             height: h as u32,
             data,
         }
+    }
+
+    /// A frame holding machines that share one livery and differ in a small badge: each is
+    /// (x, y, badge on the left, noise amplitude).
+    fn row(w: usize, h: usize, machines: &[(usize, usize, bool, f32)]) -> Gray {
+        let mut data: Vec<f32> = (0..w * h)
+            .map(|i| 0.3 + 0.05 * ((i % w) as f32 * 0.37).sin() * ((i / w) as f32 * 0.23).cos())
+            .collect();
+        for &(mx, my, left, noise) in machines {
+            for y in 0..48 {
+                for x in 0..64 {
+                    let body = 0.75 + 0.15 * ((x as f32 * 0.5).sin() * (y as f32 * 0.3).cos());
+                    let window = (8..30).contains(&x) && (8..30).contains(&y);
+                    let badge_x = if left { 36..42 } else { 50..56 };
+                    let badge = badge_x.contains(&x) && (10..16).contains(&y);
+                    // The badge is as dark as the window.
+                    let mut v = if badge || window { 0.35 } else { body };
+                    // Deterministic pseudo-noise.
+                    let n = (((x * 7919 + y * 104_729 + mx * 31) % 1000) as f32 / 1000.0) - 0.5;
+                    v += noise * n;
+                    data[(my + y) * w + mx + x] = v;
+                }
+            }
+        }
+        Gray {
+            width: w as u32,
+            height: h as u32,
+            data,
+        }
+    }
+
+    #[test]
+    fn a_look_alike_learnt_at_set_up_is_not_taken_for_the_target() {
+        // Set-up: the target (badge left) and a look-alike (badge right).
+        let setup = row(400, 200, &[(40, 40, true, 0.0), (240, 40, false, 0.0)]);
+        let target = Rect::new(40.0, 40.0, 64.0, 48.0);
+        let mut t = NccTracker::new(NccConfig::default());
+        t.init(&setup, target);
+        let found = t.find_look_alikes(&setup, target, 0.5, 4);
+        assert!(
+            found
+                .iter()
+                .any(|(_, r)| r.iou(&Rect::new(240.0, 40.0, 64.0, 48.0)) > 0.7),
+            "{found:?}"
+        );
+        assert!(found.iter().all(|(_, r)| r.iou(&target) < 0.1), "{found:?}");
+        // Later the target is seen through noise and the look-alike clearly.
+        let later = row(400, 200, &[(250, 120, true, 0.7), (60, 110, false, 0.0)]);
+        let truth = Rect::new(250.0, 120.0, 64.0, 48.0);
+        let plain = t.clone().redetect(&later).expect("something found");
+        assert!(
+            plain.rect.iou(&truth) < 0.3,
+            "the template alone should pick the look-alike here: {plain:?}"
+        );
+        let crops: Vec<Gray> = found.iter().map(|(_, r)| setup.window(*r)).collect();
+        t.set_look_alikes(&crops);
+        let aware = t.redetect(&later).expect("found");
+        assert!(aware.rect.iou(&truth) > 0.7, "{aware:?}");
     }
 
     #[test]

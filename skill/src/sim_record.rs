@@ -38,6 +38,10 @@ pub struct Args {
     /// Rendering threads (0 = one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Every machine shares the target's livery and brand (differing only in size, model name
+    /// and screen style), whatever the preset.
+    #[arg(long)]
+    pub look_alikes: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -60,6 +64,7 @@ pub fn run(a: Args) -> Result<()> {
         seconds: a.seconds,
         machines: a.machines,
         quality: a.quality,
+        look_alikes: a.look_alikes,
     };
     let threads = if a.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -67,8 +72,17 @@ pub fn run(a: Args) -> Result<()> {
         a.threads
     };
     let command = format!(
-        "tend sim record --seed {} --out DIR --preset {} --size {}x{} --seconds {} --fps {} --machines {} --quality {} --format {}",
-        a.seed, preset, width, height, a.seconds, a.fps, a.machines, a.quality, a.format
+        "tend sim record --seed {} --out DIR --preset {} --size {}x{} --seconds {} --fps {} --machines {} --quality {} --format {}{}",
+        a.seed,
+        preset,
+        width,
+        height,
+        a.seconds,
+        a.fps,
+        a.machines,
+        a.quality,
+        a.format,
+        if a.look_alikes { " --look-alikes" } else { "" }
     );
     let mut last = 0;
     let summary = cell_sim::record(

@@ -148,14 +148,27 @@ pub fn run(a: Args) -> Result<()> {
 #[derive(clap::Args)]
 pub struct LocateArgs {
     /// The template image (a crop of the target, e.g. from `tend setup`).
-    #[arg(long)]
-    pub template: PathBuf,
+    #[arg(long, required_unless_present = "setup", conflicts_with = "setup")]
+    pub template: Option<PathBuf>,
+    /// A set-up frame instead of a template: the target is its --box, and places in it that
+    /// look like the target (look-alike machines beside it) are learnt as what not to find.
+    #[arg(long, requires = "target_box")]
+    pub setup: Option<PathBuf>,
+    /// The target's box x,y,w,h in the --setup frame.
+    #[arg(long = "box", requires = "setup")]
+    pub target_box: Option<String>,
     /// The frame to search.
     pub frame: PathBuf,
     /// JSON instead of `x,y,w,h,score`.
     #[arg(long)]
     pub json: bool,
 }
+
+/// The least correlation with the target's template for a place of the set-up frame to count
+/// as a look-alike.
+const LOOK_ALIKE_MIN: f32 = 0.5;
+/// Look-alikes learnt from a set-up frame, at most.
+const LOOK_ALIKES_MAX: usize = 4;
 
 /// Finds a template anywhere in a frame (global search over a scale pyramid). Prints the best
 /// box and score; exits non-zero when nothing matches well enough.
@@ -165,22 +178,47 @@ pub fn locate(a: LocateArgs) -> Result<bool> {
             .with_context(|| format!("{what} {}: not a readable image", p.display()))?
             .to_rgb8())
     };
-    let t = open(&a.template, "--template")?;
     let f = open(&a.frame, "FRAME")?;
-    if t.width() < 4 || t.height() < 4 {
-        bail!(
-            "--template {}: at least 4x4 pixels are needed",
-            a.template.display()
-        );
-    }
     let mut tracker = NccTracker::new(NccConfig::default());
-    let tg = gray(&t);
-    tracker.init(&tg, Rect::new(0.0, 0.0, tg.width as f32, tg.height as f32));
+    let mut look_alikes: Vec<Rect> = Vec::new();
+    match (&a.template, &a.setup, &a.target_box) {
+        (Some(path), _, _) => {
+            let t = open(path, "--template")?;
+            if t.width() < 4 || t.height() < 4 {
+                bail!(
+                    "--template {}: at least 4x4 pixels are needed",
+                    path.display()
+                );
+            }
+            let tg = gray(&t);
+            tracker.init(&tg, Rect::new(0.0, 0.0, tg.width as f32, tg.height as f32));
+        }
+        (None, Some(path), Some(b)) => {
+            let s = open(path, "--setup")?;
+            let r = parse_box(b, "--box")?;
+            let clamped = r.clamped(s.width() as f32, s.height() as f32);
+            if clamped.w < 4.0 || clamped.h < 4.0 {
+                bail!(
+                    "--box {b}: it must lie in the --setup frame ({}x{}) and be at least 4x4 pixels",
+                    s.width(),
+                    s.height()
+                );
+            }
+            let sg = gray(&s);
+            tracker.init(&sg, clamped);
+            let found = tracker.find_look_alikes(&sg, clamped, LOOK_ALIKE_MIN, LOOK_ALIKES_MAX);
+            look_alikes = found.iter().map(|(_, r)| *r).collect();
+            let crops: Vec<Gray> = look_alikes.iter().map(|r| sg.window(*r)).collect();
+            tracker.set_look_alikes(&crops);
+        }
+        _ => bail!("give --template IMAGE, or --setup FRAME --box x,y,w,h"),
+    }
     let found = tracker.redetect(&gray(&f));
+    let boxes: Vec<[f32; 4]> = look_alikes.iter().map(|r| [r.x, r.y, r.w, r.h]).collect();
     match (found, a.json) {
         (Some(t), true) => println!(
             "{}",
-            serde_json::json!({"found": true, "box": [t.rect.x, t.rect.y, t.rect.w, t.rect.h], "score": t.score})
+            serde_json::json!({"found": true, "box": [t.rect.x, t.rect.y, t.rect.w, t.rect.h], "score": t.score, "look_alikes": boxes})
         ),
         (Some(t), false) => println!(
             "{:.1},{:.1},{:.1},{:.1},{:.3}",
