@@ -118,6 +118,10 @@ pub trait Tracker: Send {
     fn likeness(&self) -> f32;
     /// A copy, to try a re-detection without giving up the current track.
     fn boxed_clone(&self) -> Box<dyn Tracker>;
+    /// Crops of look-alikes of the target (machines of the same livery beside it, e.g. found
+    /// by [`NccTracker::find_look_alikes`] in the set-up frame): a re-detection prefers places
+    /// that look more like the target than like them. Call after `init`.
+    fn set_look_alikes(&mut self, crops: &[Gray]);
 }
 
 /// A gray image with values in 0..=1, row-major.

@@ -170,24 +170,6 @@ impl NccTracker {
             .collect()
     }
 
-    /// Sets the look-alikes' appearance: crops of machines that look like the target (the
-    /// same livery beside it), each resampled to the template's size. Call after `init`.
-    pub fn set_look_alikes(&mut self, crops: &[Gray]) {
-        self.look_alikes = crops
-            .iter()
-            .filter(|c| c.width >= 4 && c.height >= 4)
-            .map(|c| {
-                let mut t = c.resample(
-                    Rect::new(0.0, 0.0, c.width as f32, c.height as f32),
-                    self.tw,
-                    self.th,
-                );
-                normalise(&mut t);
-                t
-            })
-            .collect();
-    }
-
     /// Places in `frame` that look like the target set up at `target` (correlation with its
     /// template at least `min_score`, within a factor 1.25 of its size) and do not overlap it:
     /// the look-alikes to give [`NccTracker::set_look_alikes`]. At most `max`, best first.
@@ -428,6 +410,22 @@ impl Tracker for NccTracker {
         // Start again from the template that was set up, not from what drifted.
         self.current = self.first.clone();
         Some(self.last())
+    }
+
+    fn set_look_alikes(&mut self, crops: &[Gray]) {
+        self.look_alikes = crops
+            .iter()
+            .filter(|c| c.width >= 4 && c.height >= 4)
+            .map(|c| {
+                let mut t = c.resample(
+                    Rect::new(0.0, 0.0, c.width as f32, c.height as f32),
+                    self.tw,
+                    self.th,
+                );
+                normalise(&mut t);
+                t
+            })
+            .collect();
     }
 
     fn state(&self) -> TrackState {

@@ -457,6 +457,11 @@ impl SiamRpnTracker {
 }
 
 impl Tracker for SiamRpnTracker {
+    fn set_look_alikes(&mut self, crops: &[Gray]) {
+        // The whole-frame search that proposes where to look is the correlation tracker's.
+        self.finder.set_look_alikes(crops);
+    }
+
     fn init(&mut self, frame: &Gray, rect: Rect) {
         let (cx, cy) = rect.centre();
         self.cx = cx;

@@ -15,6 +15,7 @@
 //! [templates]                     # written by tend setup (relative to this file)
 //! machine = "machine.png"
 //! hmi = "hmi.png"
+//! machine_look_alikes = ["machine_look_alike_1.png"]  # machines like it in the set-up frame
 //!
 //! [reader]
 //! controller = "auto"             # or fanuc, haas, siemens, heidenhain, mazak, linuxcnc, dro
@@ -71,6 +72,8 @@ struct RawCell {
 struct RawTemplates {
     machine: PathBuf,
     hmi: PathBuf,
+    #[serde(default)]
+    machine_look_alikes: Vec<PathBuf>,
 }
 
 /// The default of `[reader] enlarge` (measured in BENCHMARKS.md, reading on camera frames).
@@ -129,6 +132,9 @@ pub struct CellConfig {
     pub machine_template: PathBuf,
     /// The HMI template image.
     pub hmi_template: PathBuf,
+    /// Crops of machines that look like the tended one (`tend setup` finds them in the set-up
+    /// frame): the search must not take them for it.
+    pub machine_look_alikes: Vec<PathBuf>,
     /// Reading.
     pub reader: ReaderConfig,
     /// Fusion.
@@ -257,11 +263,22 @@ impl CellConfig {
                     .into(),
             );
         }
-        let (machine_template, hmi_template) = match templates {
-            Some(t) => (dir.join(t.machine), dir.join(t.hmi)),
-            None => (PathBuf::new(), PathBuf::new()),
+        let (machine_template, hmi_template, machine_look_alikes) = match templates {
+            Some(t) => (
+                dir.join(t.machine),
+                dir.join(t.hmi),
+                t.machine_look_alikes.iter().map(|p| dir.join(p)).collect(),
+            ),
+            None => (PathBuf::new(), PathBuf::new(), Vec::new()),
         };
-        for (what, p) in [("machine", &machine_template), ("hmi", &hmi_template)] {
+        let named = [("machine", &machine_template), ("hmi", &hmi_template)]
+            .into_iter()
+            .chain(
+                machine_look_alikes
+                    .iter()
+                    .map(|p| ("machine_look_alikes", p)),
+            );
+        for (what, p) in named {
             if !p.as_os_str().is_empty() && !p.is_file() {
                 errors.push(format!(
                     "[templates] {what}: {} does not exist; run `tend setup` again",
@@ -337,6 +354,7 @@ impl CellConfig {
             pace,
             machine_template,
             hmi_template,
+            machine_look_alikes,
             reader,
             fusion,
             tracker,

@@ -71,6 +71,11 @@ pub fn cell_setup(cfg: &CellConfig) -> Result<CellSetup> {
         .then_some(cfg.file.as_path());
     Ok(CellSetup {
         machine_template: load(&cfg.machine_template, "machine")?,
+        machine_look_alikes: cfg
+            .machine_look_alikes
+            .iter()
+            .map(|p| load(p, "machine look-alike"))
+            .collect::<Result<_>>()?,
         hmi_template: load(&cfg.hmi_template, "HMI")?,
         vocabularies: crate::vocab::load(&cfg.reader.controller, user)?,
         reader: cfg.reader.clone(),

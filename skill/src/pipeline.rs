@@ -26,6 +26,8 @@ use std::time::Instant;
 pub struct CellSetup {
     /// The machine's template (a crop of a setup frame).
     pub machine_template: RgbImage,
+    /// Crops of machines that look like it (the search must not take them for it).
+    pub machine_look_alikes: Vec<RgbImage>,
     /// The HMI's template.
     pub hmi_template: RgbImage,
     /// Controller vocabularies.
@@ -291,6 +293,7 @@ impl Trackers {
     /// Trackers that know the templates; they start in SEARCH.
     pub fn new(
         machine_template: &RgbImage,
+        machine_look_alikes: &[RgbImage],
         hmi_template: &RgbImage,
         choice: &crate::config::TrackerConfig,
     ) -> Result<Self> {
@@ -309,6 +312,7 @@ impl Trackers {
             let g = gray_of(img);
             t.init(&g, Rect::new(0.0, 0.0, g.width as f32, g.height as f32));
         }
+        machine.set_look_alikes(&machine_look_alikes.iter().map(gray_of).collect::<Vec<_>>());
         // Nothing is tracked until the first search finds it.
         Ok(Trackers {
             machine,
@@ -445,7 +449,12 @@ pub fn run(
             })
             .context("starting the reader thread")?
     };
-    let mut trackers = Trackers::new(&cell.machine_template, &cell.hmi_template, &cell.tracker)?;
+    let mut trackers = Trackers::new(
+        &cell.machine_template,
+        &cell.machine_look_alikes,
+        &cell.hmi_template,
+        &cell.tracker,
+    )?;
     let mut frames = 0u64;
     let mut last_ts = 0.0;
     let mut last_hub_frame = f64::NEG_INFINITY;

@@ -1,10 +1,10 @@
 //! `tend setup`: takes the machine and HMI templates from a frame and writes the cell config.
 
 use crate::source;
-use crate::track::parse_box;
+use crate::track::{LOOK_ALIKE_MIN, LOOK_ALIKES_MAX, parse_box};
 use anyhow::{Context, Result, bail};
 use image::RgbImage;
-use siamese_tracker::Rect;
+use siamese_tracker::{NccConfig, NccTracker, Rect, Tracker};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -109,13 +109,28 @@ pub fn run(a: Args) -> Result<()> {
         .with_context(|| format!("writing {}", a.out.join("machine.png").display()))?;
     h.save(a.out.join("hmi.png"))
         .with_context(|| format!("writing {}", a.out.join("hmi.png").display()))?;
+    let look_alikes = save_look_alikes(&frame, machine, &a.out)?;
+    if !look_alikes.is_empty() {
+        eprintln!(
+            "{} look-alike(s) of the machine in the set-up frame ({}): the search will not take them for it. \
+             If one is the machine itself, delete it from [templates] machine_look_alikes.",
+            look_alikes.len(),
+            look_alikes.join(", ")
+        );
+    }
+    let look_alikes_line = if look_alikes.is_empty() {
+        String::new()
+    } else {
+        let names: Vec<String> = look_alikes.iter().map(|n| toml_str(n)).collect();
+        format!("machine_look_alikes = [{}]\n", names.join(", "))
+    };
     let source = match &a.source {
         Some(s) if s.contains("://") => format!("[source]\nurl = {}\n", toml_str(s)),
         Some(s) => format!("[source]\npath = {}\n", toml_str(s)),
         None => String::new(),
     };
     let text = format!(
-        "# Written by `tend setup` from {frame}{at}.\n[cell]\nname = {name}\n\n{source}\n[templates]\nmachine = \"machine.png\"\nhmi = \"hmi.png\"\n\n[reader]\ncontroller = {voc}\n",
+        "# Written by `tend setup` from {frame}{at}.\n[cell]\nname = {name}\n\n{source}\n[templates]\nmachine = \"machine.png\"\nhmi = \"hmi.png\"\n{look_alikes_line}\n[reader]\ncontroller = {voc}\n",
         frame = a.frame.display(),
         at = if a.at > 0.0 || a.hmi_at.is_some() {
             format!(
@@ -135,6 +150,36 @@ pub fn run(a: Args) -> Result<()> {
     std::fs::write(&file, text).with_context(|| format!("writing {}", file.display()))?;
     println!("{}", file.display());
     Ok(())
+}
+
+/// Machines in the set-up frame that look like the tended one, saved beside its template as
+/// `machine_look_alike_N.png`; returns the file names.
+fn save_look_alikes(frame: &RgbImage, machine: Rect, out: &Path) -> Result<Vec<String>> {
+    let g = crate::track::gray(frame);
+    let mut t = NccTracker::new(NccConfig::default());
+    let machine = machine.clamped(frame.width() as f32, frame.height() as f32);
+    t.init(&g, machine);
+    let mut names = Vec::new();
+    for (i, (_, r)) in t
+        .find_look_alikes(&g, machine, LOOK_ALIKE_MIN, LOOK_ALIKES_MAX)
+        .into_iter()
+        .enumerate()
+    {
+        let r = r.clamped(frame.width() as f32, frame.height() as f32);
+        let img = image::imageops::crop_imm(
+            frame,
+            r.x.round() as u32,
+            r.y.round() as u32,
+            (r.w.round() as u32).max(2),
+            (r.h.round() as u32).max(2),
+        )
+        .to_image();
+        let name = format!("machine_look_alike_{}.png", i + 1);
+        img.save(out.join(&name))
+            .with_context(|| format!("writing {}", out.join(&name).display()))?;
+        names.push(name);
+    }
+    Ok(names)
 }
 
 fn toml_str(s: &str) -> String {

@@ -166,9 +166,9 @@ pub struct LocateArgs {
 
 /// The least correlation with the target's template for a place of the set-up frame to count
 /// as a look-alike.
-const LOOK_ALIKE_MIN: f32 = 0.5;
+pub const LOOK_ALIKE_MIN: f32 = 0.5;
 /// Look-alikes learnt from a set-up frame, at most.
-const LOOK_ALIKES_MAX: usize = 4;
+pub const LOOK_ALIKES_MAX: usize = 4;
 
 /// Finds a template anywhere in a frame (global search over a scale pyramid). Prints the best
 /// box and score; exits non-zero when nothing matches well enough.

@@ -182,6 +182,41 @@ fn setup_writes_templates_and_a_config_that_a_dry_run_loads() {
     let hmi = image_size(&dir.join("hmi.png"));
     assert_eq!(hmi, (436, 271));
     assert_eq!(image_size(&dir.join("machine.png")), (138, 146));
+    // The machine beside it has the same livery: it is kept as a look-alike, the size of the
+    // machine's box, not overlapping it.
+    assert!(
+        cfg.contains("machine_look_alikes = [\"machine_look_alike_1.png\"]"),
+        "{cfg}"
+    );
+    let (w, h) = image_size(&dir.join("machine_look_alike_1.png"));
+    assert!(
+        (110..=175).contains(&w) && (115..=185).contains(&h),
+        "{w}x{h}"
+    );
+    // The config loads with it and a dry run (the newest frame read, for speed) goes through.
+    let dry = tend()
+        .args(["dry-run", "--latest", "--json", "--config"])
+        .arg(dir.join("cell.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        dry.status.success(),
+        "{}",
+        String::from_utf8_lossy(&dry.stderr)
+    );
+    // A look-alike file that went missing is named in the config error.
+    std::fs::remove_file(dir.join("machine_look_alike_1.png")).unwrap();
+    let gone = tend()
+        .args(["dry-run", "--json", "--config"])
+        .arg(dir.join("cell.toml"))
+        .output()
+        .unwrap();
+    assert!(!gone.status.success());
+    let err = String::from_utf8_lossy(&gone.stderr);
+    assert!(
+        err.contains("machine_look_alikes") && err.contains("machine_look_alike_1.png"),
+        "{err}"
+    );
     // A box outside the frame is refused with the frame's size.
     let bad = tend()
         .args(["setup", "--frame"])
