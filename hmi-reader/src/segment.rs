@@ -346,20 +346,7 @@ fn cut(
     let q = q_of(&rows, opts.q_share);
     let bands = runs_above(&rows, q);
     if bands.len() > 1 {
-        for (a, b) in bands {
-            cut(
-                mask,
-                PixRect {
-                    y0: r.y0 + a,
-                    y1: r.y0 + b,
-                    ..r
-                },
-                opts,
-                line_h,
-                depth + 1,
-                out,
-            );
-        }
+        cut_bands(mask, r, &bands, opts, line_h, depth, out);
         return;
     }
     // Vertical projection: fields, split at gaps wider than a multiple of the text height.
@@ -402,24 +389,37 @@ fn cut(
     if r.h() >= 3 * opts.min_height.max(2) && !is_text(&features(mask, r), opts) {
         let bands = valley_bands(&rows, opts.valley_share);
         if bands.len() > 1 {
-            for (a, b) in bands {
-                cut(
-                    mask,
-                    PixRect {
-                        y0: r.y0 + a,
-                        y1: r.y0 + b,
-                        ..r
-                    },
-                    opts,
-                    line_h,
-                    depth + 1,
-                    out,
-                );
-            }
+            cut_bands(mask, r, &bands, opts, line_h, depth, out);
             return;
         }
     }
     out.push(r);
+}
+
+/// Cuts each band (a half-open row range of `r`) again, one level deeper.
+fn cut_bands(
+    mask: &GrayImage,
+    r: PixRect,
+    bands: &[(u32, u32)],
+    opts: &SegmentOptions,
+    line_h: u32,
+    depth: u32,
+    out: &mut Vec<PixRect>,
+) {
+    for &(a, b) in bands {
+        cut(
+            mask,
+            PixRect {
+                y0: r.y0 + a,
+                y1: r.y0 + b,
+                ..r
+            },
+            opts,
+            line_h,
+            depth + 1,
+            out,
+        );
+    }
 }
 
 /// Bands of a projection with no empty row: runs of rows above `share` of its busy rows'

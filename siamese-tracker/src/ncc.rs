@@ -112,9 +112,16 @@ impl NccTracker {
         }
     }
 
-    /// Best match of `tmpl` for boxes of width `bw` (height from the aspect) whose centre lies in
-    /// `region` (frame pixels); returns (correlation, box).
-    fn search(&self, frame: &Gray, tmpl: &[f32], region: Rect, bw: f32) -> Option<(f32, Rect)> {
+    /// The search window for boxes of width `bw` (height from the aspect) whose centre lies in
+    /// `region`, resampled so that a box maps onto the template: (pixels, width, height, the
+    /// window in frame pixels, working pixels per frame pixel). `None` when it is smaller than
+    /// the template or unreasonably large.
+    fn window(
+        &self,
+        frame: &Gray,
+        region: Rect,
+        bw: f32,
+    ) -> Option<(Vec<f32>, usize, usize, Rect, f32)> {
         let bh = bw / self.aspect;
         // Working scale: the box maps onto the template.
         let s = self.tw as f32 / bw;
@@ -130,9 +137,20 @@ impl NccTracker {
         if ww < self.tw || wh < self.th || ww * wh > 4_000_000 {
             return None;
         }
-        let img = frame.resample(win, ww, wh);
+        Some((frame.resample(win, ww, wh), ww, wh, win, s))
+    }
+
+    /// Best match of `tmpl` for boxes of width `bw` (height from the aspect) whose centre lies in
+    /// `region` (frame pixels); returns (correlation, box).
+    fn search(&self, frame: &Gray, tmpl: &[f32], region: Rect, bw: f32) -> Option<(f32, Rect)> {
+        let (img, ww, wh, win, s) = self.window(frame, region, bw)?;
         let (c, x, y) = best_ncc(&img, ww, wh, tmpl, self.tw, self.th)?;
-        let rect = Rect::new(win.x + x as f32 / s, win.y + y as f32 / s, bw, bh);
+        let rect = Rect::new(
+            win.x + x as f32 / s,
+            win.y + y as f32 / s,
+            bw,
+            bw / self.aspect,
+        );
         Some((c, rect))
     }
 
@@ -145,26 +163,20 @@ impl NccTracker {
         bw: f32,
         k: usize,
     ) -> Vec<(f32, Rect)> {
-        let bh = bw / self.aspect;
-        let s = self.tw as f32 / bw;
-        let win = Rect::new(
-            region.x - bw / 2.0,
-            region.y - bh / 2.0,
-            region.w + bw,
-            region.h + bh,
-        );
-        let ww = (win.w * s).round() as usize;
-        let wh = (win.h * s).round() as usize;
-        if ww < self.tw || wh < self.th || ww * wh > 4_000_000 {
+        let Some((img, ww, wh, win, s)) = self.window(frame, region, bw) else {
             return Vec::new();
-        }
-        let img = frame.resample(win, ww, wh);
+        };
         top_ncc(&img, ww, wh, tmpl, self.tw, self.th, k)
             .into_iter()
             .map(|(c, x, y)| {
                 (
                     c,
-                    Rect::new(win.x + x as f32 / s, win.y + y as f32 / s, bw, bh),
+                    Rect::new(
+                        win.x + x as f32 / s,
+                        win.y + y as f32 / s,
+                        bw,
+                        bw / self.aspect,
+                    ),
                 )
             })
             .collect()
@@ -499,14 +511,12 @@ fn best_ncc(
     tw: usize,
     th: usize,
 ) -> Option<(f32, usize, usize)> {
-    let map = ncc_map(img, iw, ih, t, tw, th)?;
-    let mw = iw - tw + 1;
     let mut best: Option<(f32, usize, usize)> = None;
-    for (i, &c) in map.iter().enumerate() {
-        if c.is_finite() && best.is_none_or(|(bc, _, _)| c > bc) {
-            best = Some((c, i % mw, i / mw));
+    scan_ncc(img, iw, ih, t, tw, th, |c, x, y| {
+        if best.is_none_or(|(bc, _, _)| c > bc) {
+            best = Some((c, x, y));
         }
-    }
+    });
     best
 }
 
@@ -516,6 +526,26 @@ fn best_ncc(
 fn ncc_map(img: &[f32], iw: usize, ih: usize, t: &[f32], tw: usize, th: usize) -> Option<Vec<f32>> {
     if iw < tw || ih < th {
         return None;
+    }
+    let mw = iw - tw + 1;
+    let mut map = vec![f32::NEG_INFINITY; mw * (ih - th + 1)];
+    scan_ncc(img, iw, ih, t, tw, th, |c, x, y| map[y * mw + x] = c);
+    Some(map)
+}
+
+/// Calls `visit(correlation, x, y)` for every top-left corner, row by row, whose window is not
+/// flat (nothing when the image is smaller than the template).
+fn scan_ncc(
+    img: &[f32],
+    iw: usize,
+    ih: usize,
+    t: &[f32],
+    tw: usize,
+    th: usize,
+    mut visit: impl FnMut(f32, usize, usize),
+) {
+    if iw < tw || ih < th {
+        return;
     }
     // Integral images of the values and their squares, for each window's mean and norm.
     let stride = iw + 1;
@@ -533,8 +563,6 @@ fn ncc_map(img: &[f32], iw: usize, ih: usize, t: &[f32], tw: usize, th: usize) -
         }
     }
     let n = (tw * th) as f64;
-    let mw = iw - tw + 1;
-    let mut map = vec![f32::NEG_INFINITY; mw * (ih - th + 1)];
     for y in 0..=ih - th {
         for x in 0..=iw - tw {
             let a = y * stride + x;
@@ -553,10 +581,9 @@ fn ncc_map(img: &[f32], iw: usize, ih: usize, t: &[f32], tw: usize, th: usize) -
                 let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
                 dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
             }
-            map[y * mw + x] = (dot as f64 / var.sqrt()) as f32;
+            visit((dot as f64 / var.sqrt()) as f32, x, y);
         }
     }
-    Some(map)
 }
 
 /// The best `k` local maxima of the correlation, each at least half a template from the
@@ -573,7 +600,7 @@ fn top_ncc(
     let Some(map) = ncc_map(img, iw, ih, t, tw, th) else {
         return Vec::new();
     };
-    let (mw, mh) = (iw - tw + 1, ih - th + 1);
+    let mw = iw - tw + 1;
     let mut order: Vec<usize> = (0..map.len()).filter(|&i| map[i].is_finite()).collect();
     order.sort_by(|&a, &b| map[b].total_cmp(&map[a]));
     let (sx, sy) = (tw / 2, th / 2);
@@ -590,7 +617,6 @@ fn top_ncc(
             }
         }
     }
-    debug_assert!(out.iter().all(|&(_, x, y)| x < mw && y < mh));
     out
 }
 

@@ -165,15 +165,11 @@ fn save_look_alikes(frame: &RgbImage, machine: Rect, out: &Path) -> Result<Vec<S
         .into_iter()
         .enumerate()
     {
-        let r = r.clamped(frame.width() as f32, frame.height() as f32);
-        let img = image::imageops::crop_imm(
+        let img = crop(
             frame,
-            r.x.round() as u32,
-            r.y.round() as u32,
-            (r.w.round() as u32).max(2),
-            (r.h.round() as u32).max(2),
-        )
-        .to_image();
+            r.clamped(frame.width() as f32, frame.height() as f32),
+            "a look-alike",
+        )?;
         let name = format!("machine_look_alike_{}.png", i + 1);
         img.save(out.join(&name))
             .with_context(|| format!("writing {}", out.join(&name).display()))?;
