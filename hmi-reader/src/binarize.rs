@@ -96,19 +96,24 @@ pub fn invert(img: &GrayImage) -> GrayImage {
 /// Summed-area table with one row and column of zeros in front.
 pub(crate) struct Integral {
     w: usize,
-    sum: Vec<u64>,
+    /// Prefix sums modulo 2³²: a rectangle's sum comes out exact while it is below 2³² (any
+    /// rectangle of fewer than 16 million pixels), at half the memory traffic of `u64`.
+    sum: Vec<u32>,
 }
 
 impl Integral {
     pub fn new(img: &GrayImage) -> Self {
         let (w, h) = (img.width() as usize, img.height() as usize);
-        let mut sum = vec![0u64; (w + 1) * (h + 1)];
+        let mut sum = vec![0u32; (w + 1) * (h + 1)];
         let raw = img.as_raw();
         for y in 0..h {
-            let mut row = 0u64;
+            let mut row = 0u32;
+            let (above, below) = sum.split_at_mut((y + 1) * (w + 1));
+            let above = &above[y * (w + 1)..];
+            let below = &mut below[..w + 1];
             for x in 0..w {
-                row += u64::from(raw[y * w + x]);
-                sum[(y + 1) * (w + 1) + x + 1] = sum[y * (w + 1) + x + 1] + row;
+                row = row.wrapping_add(u32::from(raw[y * w + x]));
+                below[x + 1] = above[x + 1].wrapping_add(row);
             }
         }
         Self { w: w + 1, sum }
@@ -117,7 +122,16 @@ impl Integral {
     /// Sum over the half-open rectangle.
     pub fn rect(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u64 {
         let s = &self.sum;
-        s[y1 * self.w + x1] + s[y0 * self.w + x0] - s[y0 * self.w + x1] - s[y1 * self.w + x0]
+        let v = s[y1 * self.w + x1]
+            .wrapping_add(s[y0 * self.w + x0])
+            .wrapping_sub(s[y0 * self.w + x1])
+            .wrapping_sub(s[y1 * self.w + x0]);
+        u64::from(v)
+    }
+
+    /// Row `y` of the prefix sums (`w + 1` values).
+    fn row(&self, y: usize) -> &[u32] {
+        &self.sum[y * self.w..(y + 1) * self.w]
     }
 }
 
@@ -130,6 +144,8 @@ impl Integral {
 pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let ii = Integral::new(img);
+    // A wider window would overflow the i32 sums below; no screen needs one.
+    let window = window.min(2047);
     let r = (window / 2).max(1) as usize;
     let raw = img.as_raw();
     let d = i64::from(delta);
@@ -137,11 +153,24 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
     let (tw, th) = (w.div_ceil(tile), h.div_ceil(tile));
     // Per-tile histograms; a tile's polarity is decided on it and its eight neighbours, so a
     // flat tile beside text takes the text's polarity.
-    let mut hists = vec![[0u32; 256]; tw * th];
+    // Two banks per tile, for even and odd pixels: on a flat screen every pixel hits the same
+    // bin, and one bank would make each count wait for the one before.
+    let mut hists = vec![[[0u32; 256]; 2]; tw * th];
     for y in 0..h {
         let trow = (y / tile) * tw;
-        for (x, &v) in raw[y * w..(y + 1) * w].iter().enumerate() {
-            hists[trow + x / tile][usize::from(v)] += 1;
+        for (banks, run) in hists[trow..trow + tw]
+            .iter_mut()
+            .zip(raw[y * w..(y + 1) * w].chunks(tile))
+        {
+            let [even, odd] = banks;
+            let mut pairs = run.chunks_exact(2);
+            for p in &mut pairs {
+                even[usize::from(p[0])] += 1;
+                odd[usize::from(p[1])] += 1;
+            }
+            for &v in pairs.remainder() {
+                even[usize::from(v)] += 1;
+            }
         }
     }
     let mut light = vec![false; tw * th];
@@ -150,8 +179,9 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
             let mut hist = [0u64; 256];
             for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
                 for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
-                    for (a, &b) in hist.iter_mut().zip(hists[ny * tw + nx].iter()) {
-                        *a += u64::from(b);
+                    let [even, odd] = &hists[ny * tw + nx];
+                    for ((a, &b), &c) in hist.iter_mut().zip(even).zip(odd) {
+                        *a += u64::from(b + c);
                     }
                 }
             }
@@ -175,21 +205,55 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
     }
     let mut out = GrayImage::new(w as u32, h as u32);
     let o = out.as_mut();
+    // With the window at most 2047 px, a pixel times its window's pixel count and a window sum
+    // plus delta times that count both stay below 2047² × 255 × 2 < 2³¹.
+    let d = d as i32;
+    // Each column's span of the window, clamped at the edges.
+    let spans: Vec<(usize, usize)> = (0..w)
+        .map(|x| (x.saturating_sub(r), (x + r + 1).min(w)))
+        .collect();
+    let widths: Vec<i32> = spans.iter().map(|&(a, b)| (b - a) as i32).collect();
+    // Columns whose window does not touch an edge: there the sums are shifted differences.
+    let (lo, hi) = (r.min(w), w.saturating_sub(r + 1).max(r.min(w)));
+    let mut strip = vec![0u32; w + 1];
+    let mut sums = vec![0i32; w];
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
-        let trow = (y / tile) * tw;
-        for x in 0..w {
-            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            let n = ((x1 - x0) * (y1 - y0)) as i64;
-            let mean = ii.rect(x0, y0, x1, y1) as i64;
-            let v = i64::from(raw[y * w + x]) * n;
-            let ink = if light[trow + x / tile] {
-                v > mean + d * n
+        let (top, bot) = (ii.row(y0), ii.row(y1));
+        let rows = (y1 - y0) as i32;
+        // strip[x]: the sum of columns 0..x over the window's rows.
+        for ((s, &b), &t) in strip.iter_mut().zip(bot).zip(top) {
+            *s = b.wrapping_sub(t);
+        }
+        for x in (0..lo).chain(hi..w) {
+            let (x0, x1) = spans[x];
+            sums[x] = strip[x1].wrapping_sub(strip[x0]) as i32;
+        }
+        if hi > lo {
+            let (left, right) = (&strip[lo - r..hi - r], &strip[lo + r + 1..hi + r + 1]);
+            for ((s, &a), &b) in sums[lo..hi].iter_mut().zip(left).zip(right) {
+                *s = b.wrapping_sub(a) as i32;
+            }
+        }
+        let light_row = &light[(y / tile) * tw..(y / tile + 1) * tw];
+        let src = &raw[y * w..(y + 1) * w];
+        let dst = &mut o[y * w..(y + 1) * w];
+        for (tx, &is_light) in light_row.iter().enumerate() {
+            let span = tx * tile..((tx + 1) * tile).min(w);
+            let px = dst[span.clone()]
+                .iter_mut()
+                .zip(&src[span.clone()])
+                .zip(sums[span.clone()].iter().zip(&widths[span]));
+            if is_light {
+                for ((o, &v), (&s, &nw)) in px {
+                    let n = nw * rows;
+                    *o = if i32::from(v) * n > s + d * n { 255 } else { 0 };
+                }
             } else {
-                v < mean - d * n
-            };
-            if ink {
-                o[y * w + x] = 255;
+                for ((o, &v), (&s, &nw)) in px {
+                    let n = nw * rows;
+                    *o = if i32::from(v) * n < s - d * n { 255 } else { 0 };
+                }
             }
         }
     }
@@ -234,6 +298,110 @@ pub fn otsu_dark(img: &GrayImage) -> GrayImage {
 mod tests {
     use super::*;
     use image::Luma;
+
+    /// The mask as first written: u64 window sums summed pixel by pixel, no row slices.
+    fn reference_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let ii = |x0: usize, y0: usize, x1: usize, y1: usize| -> u64 {
+            (y0..y1)
+                .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                .map(|(x, y)| u64::from(img.get_pixel(x as u32, y as u32).0[0]))
+                .sum()
+        };
+        let r = (window / 2).max(1) as usize;
+        let raw = img.as_raw();
+        let d = i64::from(delta);
+        let tile = (window as usize).max(8);
+        let (tw, th) = (w.div_ceil(tile), h.div_ceil(tile));
+        // Per-tile histograms; a tile's polarity is decided on it and its eight neighbours, so a
+        // flat tile beside text takes the text's polarity.
+        let mut hists = vec![[0u32; 256]; tw * th];
+        for y in 0..h {
+            let trow = (y / tile) * tw;
+            for (x, &v) in raw[y * w..(y + 1) * w].iter().enumerate() {
+                hists[trow + x / tile][usize::from(v)] += 1;
+            }
+        }
+        let mut light = vec![false; tw * th];
+        for ty in 0..th {
+            for tx in 0..tw {
+                let mut hist = [0u64; 256];
+                for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
+                    for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                        for (a, &b) in hist.iter_mut().zip(hists[ny * tw + nx].iter()) {
+                            *a += u64::from(b);
+                        }
+                    }
+                }
+                // Text is the rare extreme: light text when the brightest pixels lie farther above
+                // the median than the darkest lie below it. (The mean against the median, which
+                // this replaced, was pulled down by a dark bezel or panel edge beside light text.)
+                let n: u64 = hist.iter().sum();
+                let at = |share: f64| {
+                    let want = (share * n as f64).ceil().max(1.0) as u64;
+                    let mut acc = 0u64;
+                    hist.iter()
+                        .position(|&c| {
+                            acc += c;
+                            acc >= want
+                        })
+                        .unwrap_or(255) as i64
+                };
+                let (lo, median, hi) = (at(0.005), at(0.5), at(0.995));
+                light[ty * tw + tx] = hi - median > median - lo;
+            }
+        }
+        let mut out = GrayImage::new(w as u32, h as u32);
+        let o = out.as_mut();
+        for y in 0..h {
+            let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+            let trow = (y / tile) * tw;
+            for x in 0..w {
+                let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+                let n = ((x1 - x0) * (y1 - y0)) as i64;
+                let mean = ii(x0, y0, x1, y1) as i64;
+                let v = i64::from(raw[y * w + x]) * n;
+                let ink = if light[trow + x / tile] {
+                    v > mean + d * n
+                } else {
+                    v < mean - d * n
+                };
+                if ink {
+                    o[y * w + x] = 255;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_fast_mask_equals_the_plain_computation() {
+        let mut seed = 7u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        for (w, h, window, delta) in [
+            (97, 61, 9, 18),
+            (130, 40, 33, 12),
+            (20, 90, 15, 30),
+            (12, 50, 33, 18),
+        ] {
+            // Noise over a gradient with a few text-like blocks of both polarities.
+            let img = GrayImage::from_fn(w, h, |x, y| {
+                let base = (x * 200 / w) as i32 + (next() % 40) as i32;
+                let block = ((x / 7 + y / 5) % 4) as i32;
+                Luma([(base + [0, 90, -90, 0][block as usize]).clamp(0, 255) as u8])
+            });
+            assert_eq!(
+                local_contrast_mask(&img, window, delta),
+                reference_mask(&img, window, delta),
+                "{w}x{h}, window {window}"
+            );
+        }
+    }
 
     fn text_like(light_on_dark: bool) -> GrayImage {
         let (bg, fg) = if light_on_dark { (20, 230) } else { (230, 20) };

@@ -5,10 +5,10 @@ use image::{GrayImage, RgbImage};
 /// Luma (ITU-R BT.601 weights) of an RGB image.
 pub fn to_gray(img: &RgbImage) -> GrayImage {
     let mut out = GrayImage::new(img.width(), img.height());
-    for (o, p) in out.pixels_mut().zip(img.pixels()) {
-        let [r, g, b] = p.0;
-        let v = (299 * u32::from(r) + 587 * u32::from(g) + 114 * u32::from(b) + 500) / 1000;
-        o.0[0] = v.min(255) as u8;
+    for (o, p) in out.iter_mut().zip(img.as_raw().chunks_exact(3)) {
+        let (r, g, b) = (u32::from(p[0]), u32::from(p[1]), u32::from(p[2]));
+        // At most (299 + 587 + 114) × 255 + 500, so the quotient is at most 255.
+        *o = ((299 * r + 587 * g + 114 * b + 500) / 1000) as u8;
     }
     out
 }

@@ -29,4 +29,7 @@ pub use geometry::BBox;
 pub use line_input::{INPUT_HEIGHT, LineInput, MAX_WIDTH, prepare_line};
 pub use reader::Rectify;
 pub use reader::{HmiReading, ReadOptions, Reader, SMALL_TEXT_BELOW, TextLine};
-pub use recognizer::{ALPHABET, Decoder, Recognizer};
+pub use recognizer::{
+    ALPHABET, BUILD_AFTER, Decoder, MAX_PLANS, PLAN_STEP, PlanCache, PlanStats, Recognizer,
+    padded_width,
+};

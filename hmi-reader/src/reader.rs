@@ -117,6 +117,14 @@ impl Reader {
         self
     }
 
+    /// The reader with room for at most `n` fixed-width plans per model
+    /// ([`Recognizer::with_max_plans`]).
+    pub fn with_max_plans(mut self, n: usize) -> Self {
+        self.recognizer = self.recognizer.with_max_plans(n);
+        self.small = self.small.map(|(r, below)| (r.with_max_plans(n), below));
+        self
+    }
+
     /// The recogniser for a line whose ink is `ink_h` pixels high.
     fn recognizer_for(&self, ink_h: f32) -> &Recognizer {
         match &self.small {

@@ -4,7 +4,9 @@ use crate::ctc::{self, DecodedChar, Probs};
 use crate::error::{ReaderError, model_err};
 use crate::line_input::{INPUT_HEIGHT, LineInput};
 use serde::Deserialize;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
+use std::sync::{Arc, Mutex, PoisonError};
 use tract::prelude::*;
 
 /// The alphabet of the bundled model: printable ASCII. Class 0 is the CTC blank, class `i + 1`
@@ -48,14 +50,167 @@ pub enum Decoder {
     Beam(usize),
 }
 
+/// Lines are padded on the right with background to a multiple of this many pixels before they
+/// are recognised, so that fewer input widths cover every line and a plan built for each width
+/// serves many lines (see [`PlanCache`]). Wider steps cost accuracy: on the 2000 held-out
+/// lines of the OCR benchmark, 8 px reads 83.25 % of them exactly against 83.30 % unpadded,
+/// 16 px 82.90 % (BENCHMARKS.md).
+pub const PLAN_STEP: u32 = 8;
+
+/// Fixed-width plans kept per model. Each holds its own packed weights and buffers, about
+/// 2.6 MB for the bundled CRNN; a 1280×800 screen's lines fall in about 40 widths, of which
+/// the ones holding most of the pixels get plans.
+pub const MAX_PLANS: usize = 32;
+
+/// A width gets a plan once it has been asked for this many times: often enough to be likely
+/// to come again, so that a one-off screen does not pay for plans it will not use.
+pub const BUILD_AFTER: u64 = 3;
+
 /// The recogniser: a loaded, optimised model. Cheap to share between threads (`Clone` shares
-/// the plan).
+/// the plans).
 #[derive(Clone)]
 pub struct Recognizer {
     runnable: Runnable,
+    plans: Arc<PlanCache>,
     alphabet: Vec<char>,
     norm: Normalisation,
     stride: u32,
+}
+
+/// Plans built for one input width. tract runs the model with a symbolic width; a plan made
+/// for one width runs 1.3–1.5× faster (BENCHMARKS.md) and takes about 5 ms to build. The
+/// second time a padded width is asked for, its plan is built on a background thread; until
+/// it is ready the symbolic plan reads those lines, so no line ever waits for a build. At most
+/// [`MAX_PLANS`] are kept, chosen by the pixels read at each width (requests × width, which is
+/// what a plan saves time on): when full, a width with twice as many replaces the plan with
+/// the fewest.
+pub struct PlanCache {
+    model: Model,
+    /// At most this many plans (0: none, and lines are read at their own width).
+    capacity: usize,
+    state: Mutex<PlanState>,
+}
+
+/// What the plans did so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanStats {
+    /// Plans built (evicted ones included).
+    pub builds: u64,
+    /// Input columns read with a fixed-width plan.
+    pub fixed_columns: u64,
+    /// Input columns read with the symbolic-width plan.
+    pub symbolic_columns: u64,
+}
+
+#[derive(Default)]
+struct PlanState {
+    stats: PlanStats,
+    ready: HashMap<u32, Runnable>,
+    /// How often each padded width was asked for.
+    uses: HashMap<u32, u64>,
+    building: HashSet<u32>,
+}
+
+impl PlanCache {
+    fn new(model: Model, capacity: usize) -> Self {
+        Self {
+            model,
+            capacity,
+            state: Mutex::new(PlanState::default()),
+        }
+    }
+
+    /// Widths with a plan ready, ascending.
+    pub fn ready_widths(&self) -> Vec<u32> {
+        let st = self.state.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut w: Vec<u32> = st.ready.keys().copied().collect();
+        w.sort_unstable();
+        w
+    }
+
+    /// Counts of builds and of the columns each kind of plan read.
+    pub fn stats(&self) -> PlanStats {
+        self.state
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .stats
+    }
+
+    /// The plan for `width` if one is ready; starts building one when this width is worth it.
+    fn plan_for(self: &Arc<Self>, width: u32) -> Option<Runnable> {
+        let mut st = self.state.lock().unwrap_or_else(PoisonError::into_inner);
+        let n = {
+            let n = st.uses.entry(width).or_insert(0);
+            *n += 1;
+            *n
+        };
+        if let Some(r) = st.ready.get(&width).cloned() {
+            st.stats.fixed_columns += u64::from(width);
+            return Some(r);
+        }
+        st.stats.symbolic_columns += u64::from(width);
+        // One build at a time: a burst of new widths must not take the cores from reading.
+        if n >= BUILD_AFTER
+            && st.building.is_empty()
+            && self.has_room_for(&st, n * u64::from(width))
+        {
+            st.building.insert(width);
+            let me = Arc::clone(self);
+            let spawned = std::thread::Builder::new()
+                .name("tend-plan".into())
+                .spawn(move || me.build(width));
+            if spawned.is_err() {
+                st.building.remove(&width);
+            }
+        }
+        None
+    }
+
+    /// Whether a width whose requests came to `pixels` columns may get a plan now. When the
+    /// cache is full it must have twice the columns of the least read plan, so that widths read
+    /// about equally often do not take each other's places (each build costs ~5 ms of a core).
+    fn has_room_for(&self, st: &PlanState, pixels: u64) -> bool {
+        st.ready.len() < self.capacity
+            || (self.capacity > 0 && self.least_used(st).is_some_and(|(_, p)| 2 * p < pixels))
+    }
+
+    /// The ready plan with the fewest columns read, and that count.
+    fn least_used(&self, st: &PlanState) -> Option<(u32, u64)> {
+        st.ready
+            .keys()
+            .map(|&w| (w, st.uses.get(&w).copied().unwrap_or(0) * u64::from(w)))
+            .min_by_key(|&(w, p)| (p, w))
+    }
+
+    fn build(&self, width: u32) {
+        let plan = fixed_width_plan(&self.model, width);
+        let mut st = self.state.lock().unwrap_or_else(PoisonError::into_inner);
+        st.building.remove(&width);
+        // A failed build leaves the width to the symbolic plan, which reads it just as well.
+        if let Ok(plan) = plan {
+            if st.ready.len() >= self.capacity
+                && let Some((w, _)) = self.least_used(&st)
+            {
+                st.ready.remove(&w);
+            }
+            st.ready.insert(width, plan);
+            st.stats.builds += 1;
+        }
+    }
+}
+
+fn fixed_width_plan(model: &Model, width: u32) -> Result<Runnable, String> {
+    let mut m = model.clone();
+    m.transform(format!(
+        r#"{{"name":"set_symbols","values":{{"W":{width}}}}}"#
+    ))
+    .and_then(|()| m.into_runnable())
+    .map_err(|e| e.to_string())
+}
+
+/// `width` rounded up to the next multiple of [`PLAN_STEP`].
+pub fn padded_width(width: u32) -> u32 {
+    width.div_ceil(PLAN_STEP).max(1) * PLAN_STEP
 }
 
 impl std::fmt::Debug for Recognizer {
@@ -137,12 +292,14 @@ impl Recognizer {
         model
             .set_input_fact(0, format!("1,1,{INPUT_HEIGHT},W,f32").as_str())
             .map_err(|e| model_err("input fact", e))?;
+        let model = model.into_model().map_err(|e| model_err("optimise", e))?;
         let runnable = model
-            .into_model()
-            .and_then(|m| m.into_runnable())
+            .clone()
+            .into_runnable()
             .map_err(|e| model_err("optimise", e))?;
         Ok(Self {
             runnable,
+            plans: Arc::new(PlanCache::new(model, MAX_PLANS)),
             alphabet: card.alphabet.chars().collect(),
             norm: card.normalisation,
             stride: card.width_stride.max(1),
@@ -159,8 +316,47 @@ impl Recognizer {
         self.stride
     }
 
-    /// Per-frame probabilities `[frames × classes]` for a prepared line.
+    /// The fixed-width plans of this model (shared by its clones).
+    pub fn plans(&self) -> &PlanCache {
+        &self.plans
+    }
+
+    /// This recogniser with room for at most `n` fixed-width plans (the default is
+    /// [`MAX_PLANS`]); with 0 it keeps none and reads each line at its own width, unpadded, as
+    /// the symbolic plan alone would (for memory-tight hosts and for benchmarks).
+    pub fn with_max_plans(mut self, n: usize) -> Self {
+        self.plans = Arc::new(PlanCache::new(self.plans.model.clone(), n));
+        self
+    }
+
+    /// Per-frame probabilities `[frames × classes]` for a prepared line, at its own width, with
+    /// the symbolic-width plan.
     pub fn probabilities(&self, line: &LineInput) -> Result<Vec<f32>, ReaderError> {
+        self.run(&self.runnable, line)
+    }
+
+    /// Per-frame probabilities for `line` padded with background to [`padded_width`], with the
+    /// fixed-width plan for that width when one is ready: what [`Recognizer::recognize`] reads.
+    /// (Unpadded when the recogniser keeps no plans.)
+    pub fn padded_probabilities(&self, line: &LineInput) -> Result<Vec<f32>, ReaderError> {
+        if self.plans.capacity == 0 {
+            return self.probabilities(line);
+        }
+        let width = padded_width(line.width);
+        let padded;
+        let input = if width > line.width {
+            padded = pad_right(line, width);
+            &padded
+        } else {
+            line
+        };
+        match self.plans.plan_for(width) {
+            Some(plan) => self.run(&plan, input),
+            None => self.run(&self.runnable, input),
+        }
+    }
+
+    fn run(&self, plan: &Runnable, line: &LineInput) -> Result<Vec<f32>, ReaderError> {
         let (m, s) = (self.norm.mean, self.norm.std);
         let x: Vec<f32> = line
             .pixels
@@ -169,7 +365,7 @@ impl Recognizer {
             .collect();
         let t = Tensor::from_slice(&[1, 1, INPUT_HEIGHT as usize, line.width as usize], &x)
             .map_err(|e| model_err("input", e))?;
-        let out = self.runnable.run([t]).map_err(|e| model_err("run", e))?;
+        let out = plan.run([t]).map_err(|e| model_err("run", e))?;
         let first = out.first().ok_or_else(|| model_err("run", "no output"))?;
         let probs = first
             .as_slice::<f32>()
@@ -187,10 +383,18 @@ impl Recognizer {
         Ok(probs.to_vec())
     }
 
-    /// Recognises a prepared line.
+    /// Recognises a prepared line (padded to [`padded_width`]; what the network makes of the
+    /// padding is dropped).
     pub fn recognize(&self, line: &LineInput, decoder: Decoder) -> Result<Recognized, ReaderError> {
-        let probs = self.probabilities(line)?;
-        Ok(self.decode(&probs, decoder))
+        let probs = self.padded_probabilities(line)?;
+        let mut rec = self.decode(&probs, decoder);
+        let frames = line.width.div_ceil(self.stride) as usize;
+        if rec.chars.iter().any(|(_, d)| d.start >= frames) {
+            rec.chars.retain(|(_, d)| d.start < frames);
+            let dc: Vec<DecodedChar> = rec.chars.iter().map(|(_, d)| *d).collect();
+            rec.confidence = ctc::line_confidence(&dc);
+        }
+        Ok(rec)
     }
 
     /// Decodes probabilities from [`Recognizer::probabilities`].
@@ -212,5 +416,146 @@ impl Recognizer {
             confidence: ctc::line_confidence(&dc),
             chars,
         }
+    }
+}
+
+/// `line` with background columns added on the right up to `width`.
+fn pad_right(line: &LineInput, width: u32) -> LineInput {
+    let (old, new) = (line.width as usize, width as usize);
+    let mut pixels = vec![255u8; new * INPUT_HEIGHT as usize];
+    for (dst, src) in pixels
+        .chunks_exact_mut(new)
+        .zip(line.pixels.chunks_exact(old))
+    {
+        dst[..old].copy_from_slice(src);
+    }
+    LineInput {
+        width,
+        content_width: line.content_width,
+        pixels,
+        inverted: line.inverted,
+        scale: line.scale,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(width: u32) -> LineInput {
+        // Vertical strokes every 9 px on white: something for the network to see.
+        let pixels = (0..INPUT_HEIGHT * width)
+            .map(|i| {
+                let (x, y) = (i % width, i / width);
+                if (8..24).contains(&y) && x % 9 < 2 {
+                    0
+                } else {
+                    255
+                }
+            })
+            .collect();
+        LineInput {
+            width,
+            content_width: width,
+            pixels,
+            inverted: false,
+            scale: 1.0,
+        }
+    }
+
+    fn wait_for(rec: &Recognizer, width: u32) {
+        let t0 = std::time::Instant::now();
+        while !rec.plans().ready_widths().contains(&width) {
+            assert!(
+                t0.elapsed().as_secs() < 60,
+                "no plan built for width {width}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn a_fixed_width_plan_computes_what_the_symbolic_plan_does() {
+        let rec = Recognizer::bundled().unwrap();
+        for w in [16, 96, 400] {
+            let x = line(w);
+            let plan = fixed_width_plan(&rec.plans.model, w).unwrap();
+            let (a, b) = (rec.probabilities(&x).unwrap(), rec.run(&plan, &x).unwrap());
+            assert_eq!(a.len(), b.len());
+            let d = a
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f32::max);
+            assert!(d < 1e-4, "width {w}: max diff {d}");
+        }
+    }
+
+    #[test]
+    fn padding_rounds_up_to_the_plan_step() {
+        assert_eq!(padded_width(1), PLAN_STEP);
+        assert_eq!(padded_width(PLAN_STEP), PLAN_STEP);
+        assert_eq!(padded_width(PLAN_STEP + 4), 2 * PLAN_STEP);
+        let p = pad_right(&line(20), 32);
+        assert_eq!(p.pixels.len(), (32 * INPUT_HEIGHT) as usize);
+        // The strokes stay where they were and the new columns are background.
+        assert_eq!(
+            &p.pixels[8 * 32..8 * 32 + 20],
+            &line(20).pixels[8 * 20..9 * 20]
+        );
+        assert!(p.pixels[8 * 32 + 20..9 * 32].iter().all(|&v| v == 255));
+    }
+
+    #[test]
+    fn a_plan_is_built_once_a_width_recurs_and_the_most_read_are_kept() {
+        let rec = Recognizer::bundled().unwrap();
+        let ask = |w: u32, times: u64| {
+            for _ in 0..times {
+                rec.recognize(&line(w), Decoder::Greedy).unwrap();
+            }
+        };
+        let first = padded_width(44);
+        assert_eq!(first, 48);
+        // A width asked for fewer than BUILD_AFTER times gets no plan.
+        ask(44, BUILD_AFTER - 1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert!(rec.plans().ready_widths().is_empty());
+        ask(44, 1);
+        wait_for(&rec, first);
+        // Clones share the plans.
+        assert_eq!(rec.clone().plans().ready_widths(), vec![first]);
+        // Fill the cache with wide lines.
+        let widths: Vec<u32> = (1..MAX_PLANS as u32).map(|k| 400 + PLAN_STEP * k).collect();
+        for &w in &widths {
+            ask(w, BUILD_AFTER);
+            wait_for(&rec, w);
+        }
+        assert_eq!(rec.plans().ready_widths().len(), MAX_PLANS);
+        // The plan with the fewest columns read is 48's (BUILD_AFTER × 48). A narrow width
+        // whose requests come to less than twice that does not displace it …
+        let narrow = 32;
+        let enough = 2 * BUILD_AFTER * u64::from(first) / u64::from(narrow) + 1;
+        ask(narrow, enough - 1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert!(!rec.plans().ready_widths().contains(&narrow));
+        // … but once they come to more, it takes its place.
+        ask(narrow, 1);
+        wait_for(&rec, narrow);
+        let ready = rec.plans().ready_widths();
+        assert_eq!(ready.len(), MAX_PLANS);
+        assert!(!ready.contains(&first), "{ready:?}");
+        assert!(widths.iter().all(|w| ready.contains(w)), "{ready:?}");
+    }
+
+    #[test]
+    fn without_plans_lines_are_read_unpadded() {
+        let rec = Recognizer::bundled().unwrap().with_max_plans(0);
+        let x = line(44);
+        for _ in 0..BUILD_AFTER + 1 {
+            let p = rec.padded_probabilities(&x).unwrap();
+            assert_eq!(p, rec.probabilities(&x).unwrap());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert!(rec.plans().ready_widths().is_empty());
     }
 }

@@ -261,7 +261,7 @@ fn row_counts(mask: &GrayImage, r: PixRect) -> Vec<u32> {
     (r.y0..r.y1)
         .map(|y| {
             let row = &raw[y as usize * w + r.x0 as usize..y as usize * w + r.x1 as usize];
-            row.iter().filter(|&&v| v != 0).count() as u32
+            row.iter().map(|&v| u32::from(v != 0)).sum::<u32>()
         })
         .collect()
 }

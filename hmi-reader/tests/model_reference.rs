@@ -1,7 +1,7 @@
 //! The committed models against the reference outputs PyTorch saved at export time: a broken
 //! export, a tract upgrade that changes results, or a model/card mismatch fails here.
 
-use hmi_reader::{Decoder, LineInput, Recognizer};
+use hmi_reader::{BUILD_AFTER, Decoder, LineInput, Recognizer, padded_width};
 use serde_json::Value;
 
 #[test]
@@ -24,6 +24,7 @@ fn check(rec: &Recognizer, reference: &str) {
     let refs: Value = serde_json::from_str(reference).unwrap();
     let list = refs["references"].as_array().unwrap();
     assert!(!list.is_empty());
+    let mut padded_any = false;
     for r in list {
         let width = r["width"].as_u64().unwrap() as u32;
         let pixels: Vec<u8> = r["pixels"]
@@ -59,5 +60,36 @@ fn check(rec: &Recognizer, reference: &str) {
         assert!(max_diff < 1e-4, "max |tract - torch| = {max_diff}");
         let text = rec.decode(&probs, Decoder::Greedy).text();
         assert_eq!(text, r["greedy"].as_str().unwrap());
+        // What the reader runs: the line padded to a plan width, first with the symbolic plan,
+        // then (once the width has been asked for BUILD_AFTER times) with a fixed-width plan.
+        let padded = padded_width(width);
+        padded_any |= padded > width;
+        for _ in 0..BUILD_AFTER {
+            assert_eq!(rec.recognize(&input, Decoder::Greedy).unwrap().text(), text);
+        }
+        let t0 = std::time::Instant::now();
+        while !rec.plans().ready_widths().contains(&padded) {
+            assert!(
+                t0.elapsed().as_secs() < 60,
+                "no plan built for width {padded}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let fixed = rec.recognize(&input, Decoder::Greedy).unwrap();
+        assert_eq!(fixed.text(), text);
+        let padded_probs = rec.padded_probabilities(&input).unwrap();
+        let frames = probs.len() / rec.classes();
+        assert_eq!(
+            padded_probs.len(),
+            (padded / rec.stride()) as usize * rec.classes()
+        );
+        // The padding changes what the BiLSTM sees, a little, inside the line too.
+        let max_diff = probs
+            .iter()
+            .zip(&padded_probs[..frames * rec.classes()])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(max_diff < 0.2, "padding moved a probability by {max_diff}");
     }
+    assert!(padded_any, "a reference line exercises the padding");
 }

@@ -1,0 +1,90 @@
+"""Speed of whole-screen reads, cold and warm, against another build in the same run.
+
+    python3 hmi-reader/bench/screen_speed.py [--tend target/release/tend] [--baseline OTHER_TEND]
+                                             [--passes 3] [--rounds 3]
+
+Two sets: 12 rendered 1280x800 screens (`tend synth-screen`, 4 styles x seeds 1-3, as in
+ocr_bench.py) and the 11 LinuxCNC screenshots in ../shared/data/hmi/linuxcnc-screens (skipped
+when ../shared is absent). One `tend read-hmi --json` process reads the set `--passes` times
+over (copies under distinct names); the first pass is a fresh process's (cold: the reader builds
+its fixed-width plans while it reads), the last is what a long-running reader sees (warm). Each
+build runs `--rounds` times, alternating with the baseline; the figures are medians of the
+per-screen `elapsed_ms` over all rounds. Lines whose text differs between the builds are counted.
+"""
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
+SHARED = os.path.normpath(os.path.join(ROOT, "..", "shared"))
+
+
+def run(tend, sets):
+    """sets: list of lists of files (one list per pass) -> ([ms per pass], {file: [texts]})."""
+    files = [f for s in sets for f in s]
+    out = subprocess.run([tend, "read-hmi", "--json"] + files, capture_output=True, text=True, check=True).stdout
+    by = {r["image"]: r for r in map(json.loads, filter(str.strip, out.splitlines()))}
+    ms = [[by[f]["elapsed_ms"] for f in s] for s in sets]
+    texts = {os.path.basename(f): [l["text"] for l in by[f]["lines"]] for f in sets[-1]}
+    return ms, texts
+
+
+def bench(name, tend, baseline, images, passes, rounds, tmp):
+    sets = []
+    for p in range(passes):
+        d = os.path.join(tmp, name.replace(" ", "_"), f"pass{p}")
+        os.makedirs(d, exist_ok=True)
+        sets.append([shutil.copy(i, os.path.join(d, os.path.basename(i))) for i in images])
+    builds = {"tend": tend} | ({"baseline": baseline} if baseline else {})
+    ms = {b: [[] for _ in range(passes)] for b in builds}
+    texts = {}
+    for _ in range(rounds):
+        for b, exe in builds.items():
+            m, texts[b] = run(exe, sets)
+            for p in range(passes):
+                ms[b][p] += m[p]
+    print(f"\n{name}: {len(images)} screens, {passes} passes in one process, {rounds} rounds")
+    print("| build | first pass (cold), median ms | last pass (warm), median ms | max warm ms |")
+    print("|---|---|---|---|")
+    for b in builds:
+        print(f"| {b} | {statistics.median(ms[b][0]):.1f} | {statistics.median(ms[b][-1]):.1f} | {max(ms[b][-1]):.1f} |")
+    if baseline:
+        for p, label in ((0, "cold"), (passes - 1, "warm")):
+            r = statistics.median(ms["baseline"][p]) / statistics.median(ms["tend"][p])
+            print(f"{label}: tend is {r:.2f}x the baseline's speed")
+        a, b = texts["tend"], texts["baseline"]
+        diff = sum(x != y for k in a for x, y in zip(a[k], b.get(k, [])))
+        count = sum(len(v) for v in a.values())
+        lens = sum(len(a[k]) != len(b.get(k, [])) for k in a)
+        print(f"lines read differently from the baseline: {diff} of {count} ({lens} screens with another line count)")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tend", default=os.path.join(ROOT, "target", "release", "tend"))
+    ap.add_argument("--baseline")
+    ap.add_argument("--passes", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        rendered = []
+        for style in ("fanuc", "axis", "haas", "segment"):
+            for seed in (1, 2, 3):
+                p = os.path.join(tmp, f"screen_{style}_{seed}.png")
+                subprocess.run([args.tend, "synth-screen", "--style", style, "--seed", str(seed), "--out", p],
+                               check=True, capture_output=True)
+                rendered.append(p)
+        bench("rendered 1280x800 screens", args.tend, args.baseline, rendered, args.passes, args.rounds, tmp)
+        shots_dir = os.path.join(SHARED, "data", "hmi", "linuxcnc-screens")
+        if os.path.isdir(shots_dir):
+            shots = sorted(os.path.join(shots_dir, f) for f in os.listdir(shots_dir) if f.endswith(".png"))
+            bench("LinuxCNC screenshots", args.tend, args.baseline, shots, args.passes, args.rounds, tmp)
+
+
+if __name__ == "__main__":
+    main()
