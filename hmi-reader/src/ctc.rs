@@ -174,10 +174,135 @@ pub fn line_confidence(chars: &[DecodedChar]) -> f32 {
     (s / chars.len() as f32).exp()
 }
 
+/// The natural logarithms of per-frame probabilities, taken once for many labels.
+#[derive(Debug, Clone)]
+pub struct LogProbs {
+    data: Vec<f32>,
+    classes: usize,
+}
+
+impl LogProbs {
+    /// `ln p` of every entry (floored at 1e-30, so a zero is very unlikely, not impossible).
+    pub fn new(p: Probs<'_>) -> Self {
+        Self {
+            data: p.data.iter().map(|&x| x.max(1e-30).ln()).collect(),
+            classes: p.classes,
+        }
+    }
+
+    fn frames(&self) -> usize {
+        self.data.len().checked_div(self.classes).unwrap_or(0)
+    }
+
+    fn at(&self, t: usize, c: usize) -> f32 {
+        self.data
+            .get(t * self.classes + c)
+            .copied()
+            .unwrap_or(-69.0)
+    }
+}
+
+/// The log-probability that the frames spell `label` (class indices ≥ 1), summed over every
+/// CTC alignment (the forward algorithm, in log space). −∞ when no alignment fits, e.g. a label
+/// longer than the frames allow.
+pub fn log_likelihood(p: Probs<'_>, label: &[usize]) -> f64 {
+    log_likelihood_of(&LogProbs::new(p), label)
+}
+
+/// [`log_likelihood`] on logarithms already taken.
+pub fn log_likelihood_of(lp: &LogProbs, label: &[usize]) -> f64 {
+    let frames = lp.frames();
+    if frames == 0 {
+        return if label.is_empty() {
+            0.0
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+    // The label with blanks around and between its characters.
+    let ext: Vec<usize> = (0..2 * label.len() + 1)
+        .map(|s| if s % 2 == 0 { 0 } else { label[s / 2] })
+        .collect();
+    let add = |a: f32, b: f32| {
+        if a == f32::NEG_INFINITY {
+            b
+        } else if b == f32::NEG_INFINITY {
+            a
+        } else {
+            a.max(b) + (-(a - b).abs()).exp().ln_1p()
+        }
+    };
+    let n = ext.len();
+    let mut alpha = vec![f32::NEG_INFINITY; n];
+    let mut next = vec![f32::NEG_INFINITY; n];
+    alpha[0] = lp.at(0, 0);
+    if n > 1 {
+        alpha[1] = lp.at(0, ext[1]);
+    }
+    for t in 1..frames {
+        // States more than 2 (t + 1) in cannot be reached yet, nor can those that leave too
+        // few frames for the rest of the label.
+        let lo = n.saturating_sub(2 * (frames - t));
+        let hi = (2 * (t + 1)).min(n);
+        next.iter_mut().for_each(|x| *x = f32::NEG_INFINITY);
+        for s in lo..hi {
+            let mut a = alpha[s];
+            if s >= 1 {
+                a = add(a, alpha[s - 1]);
+            }
+            if s >= 2 && ext[s] != 0 && ext[s] != ext[s - 2] {
+                a = add(a, alpha[s - 2]);
+            }
+            next[s] = a + lp.at(t, ext[s]);
+        }
+        std::mem::swap(&mut alpha, &mut next);
+    }
+    f64::from(if n > 1 {
+        add(alpha[n - 1], alpha[n - 2])
+    } else {
+        alpha[0]
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_likelihood_sums_every_alignment() {
+        // Two frames, classes {blank, a}: "a" is spelled by "a-", "-a" and "aa".
+        let (pb, pa) = (0.3f32, 0.7f32);
+        let d = [pb, pa, pb, pa];
+        let p = Probs {
+            data: &d,
+            classes: 2,
+        };
+        let want = f64::from(pa * pb + pb * pa + pa * pa).ln();
+        assert!((log_likelihood(p, &[1]) - want).abs() < 1e-6);
+        // The empty label: only "--".
+        assert!((log_likelihood(p, &[]) - f64::from(pb * pb).ln()).abs() < 1e-6);
+        // "aa" needs a blank between: three frames at least.
+        assert_eq!(log_likelihood(p, &[1, 1]), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn the_best_paths_label_is_the_likeliest_on_peaked_frames() {
+        // "-m-7-7-" with 0.98 on the path: "m77" beats "m7", "m777" and "7m7".
+        let seq = [0, 1, 0, 2, 0, 2, 0];
+        let mut d = vec![0.01f32; seq.len() * 3];
+        for (t, &k) in seq.iter().enumerate() {
+            d[t * 3 + k] = 0.98;
+        }
+        let p = Probs {
+            data: &d,
+            classes: 3,
+        };
+        let best = log_likelihood(p, &[1, 2, 2]);
+        for other in [&[1, 2][..], &[1, 2, 2, 2], &[2, 1, 2]] {
+            assert!(log_likelihood(p, other) < best - 2.0, "{other:?}");
+        }
+    }
 
     fn onehot(seq: &[usize], classes: usize) -> Vec<f32> {
         let mut v = vec![0.0; seq.len() * classes];

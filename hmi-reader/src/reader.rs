@@ -56,7 +56,7 @@ pub enum Rectify {
 }
 
 /// Options of a read.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ReadOptions {
     /// CTC decoder.
     pub decoder: Decoder,
@@ -75,6 +75,114 @@ pub struct ReadOptions {
     pub vocabularies: Vec<Vocabulary>,
     /// Vocabulary matching thresholds.
     pub matching: MatchOptions,
+    /// Read a garbled short line as a phrase of the vocabularies when the network's own
+    /// probabilities favour it clearly ([`rescore_as_phrase`]).
+    pub phrase_rescoring: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self {
+            decoder: Decoder::default(),
+            lexicon: None,
+            rectify: Rectify::default(),
+            segment: SegmentOptions::default(),
+            threads: 0,
+            min_confidence: 0.0,
+            vocabularies: Vec::new(),
+            matching: MatchOptions::default(),
+            phrase_rescoring: true,
+        }
+    }
+}
+
+/// A line is rescored only when it decodes to at most this many characters (status words,
+/// modes, short messages; not listings).
+const RESCORE_MAX_CHARS: usize = 32;
+/// How far below the decoded text's log-likelihood a phrase may lie, per phrase character …
+const RESCORE_NATS_PER_CHAR: f64 = 3.0;
+/// … and at most.
+const RESCORE_MAX_NATS: f64 = 15.0;
+/// How far the best phrase must lie above the next one.
+const RESCORE_MARGIN: f64 = 5.0;
+/// The least Levenshtein similarity of the text to a phrase for the phrase to be scored.
+const RESCORE_MIN_SIMILARITY: f64 = 0.4;
+
+/// The phrases of `vocabularies` a line may be read as: execution states, modes, ignored
+/// button texts and alarm texts, each as written and in capitals.
+pub fn rescoring_phrases(vocabularies: &[Vocabulary]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for v in vocabularies {
+        let words = v
+            .execution
+            .iter()
+            .flat_map(|(_, w)| w)
+            .chain(v.mode.iter().flat_map(|(_, w)| w))
+            .chain(&v.ignore)
+            .chain(&v.alarm_texts);
+        for w in words {
+            let w = w.split_whitespace().collect::<Vec<_>>().join(" ");
+            for form in [w.clone(), w.to_uppercase()] {
+                if !form.is_empty() && !out.contains(&form) {
+                    out.push(form);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Reads a garbled line as one of `phrases` when the recogniser's probabilities say so: the
+/// phrase's log-likelihood over every CTC alignment must lie within 3 nats per character (at
+/// most 15) of the decoded text's, and 5 nats above any other phrase's. At the camera's
+/// distance the status word is 5–6 px high and decodes as `OLE` or `DLE` for `IDLE`, `AUNNING`
+/// for `RUNNING`, yet the network's probabilities still hold the word: on the bundled
+/// recording the likeliest phrase was the true one in every frame whose bottom line was the
+/// status word, the next one 25 nats or more behind (BENCHMARKS.md). A line that is not one of
+/// the phrases (a listing line, a number) lies far more than 15 nats below its decoded text
+/// and is kept as decoded. Returns the phrase, or `None` to keep the decoded text.
+pub fn rescore_as_phrase(
+    recognizer: &Recognizer,
+    probs: &[f32],
+    decoded: &str,
+    phrases: &[String],
+) -> Option<String> {
+    let text = decoded.split_whitespace().collect::<Vec<_>>().join(" ");
+    let n = text.chars().count();
+    if n == 0 || n > RESCORE_MAX_CHARS || phrases.iter().any(|p| p.eq_ignore_ascii_case(&text)) {
+        return None;
+    }
+    // Only phrases within reach of the text are scored: of about the same length, and with at
+    // least 40 % of their letters in common (OLE – IDLE 50 %, AUNIONG – RUNNING 57 %).
+    let upper = text.to_uppercase();
+    let near: Vec<&String> = phrases
+        .iter()
+        .filter(|p| {
+            let m = p.chars().count();
+            m + 2 >= n.div_ceil(2)
+                && m <= 2 * n + 2
+                && strsim::normalized_levenshtein(&upper, &p.to_uppercase())
+                    >= RESCORE_MIN_SIMILARITY
+        })
+        .collect();
+    if near.is_empty() {
+        return None;
+    }
+    let lp = recognizer.log_probs(probs);
+    let base = recognizer.log_likelihood(&lp, decoded)?;
+    let mut scored: Vec<(f64, &String)> = near
+        .into_iter()
+        .filter_map(|p| Some((recognizer.log_likelihood(&lp, p)?, p)))
+        .filter(|(ll, _)| ll.is_finite())
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (best, phrase) = *scored.first()?;
+    let rival = scored
+        .iter()
+        .find(|(_, p)| !p.eq_ignore_ascii_case(phrase))
+        .map_or(f64::NEG_INFINITY, |r| r.0);
+    let slack = (RESCORE_NATS_PER_CHAR * phrase.chars().count() as f64).min(RESCORE_MAX_NATS);
+    (best >= base - slack && best - rival >= RESCORE_MARGIN).then(|| phrase.clone())
 }
 
 /// The reader: a recogniser plus the pipeline around it.
@@ -210,16 +318,31 @@ impl Reader {
             n => n,
         }
         .min(crops.len().max(1));
+        let phrases = if opts.phrase_rescoring {
+            rescoring_phrases(&opts.vocabularies)
+        } else {
+            Vec::new()
+        };
         let one = |(bbox, crop, ink_h): &(BBox, GrayImage, f32)| -> Result<TextLine, ReaderError> {
             let input = prepare_line(crop);
-            let rec = self
-                .recognizer_for(*ink_h)
-                .recognize(&input, opts.decoder)?;
+            let recognizer = self.recognizer_for(*ink_h);
+            let (rec, probs) = recognizer.recognize_with_probabilities(&input, opts.decoder)?;
             let raw = rec.text();
             let chars: Vec<(char, f32)> =
                 rec.chars.iter().map(|(c, d)| (*c, d.confidence)).collect();
-            let (text, raw_text) = match opts.lexicon.as_ref().and_then(|l| l.correct(&raw)) {
-                Some(c) => (c.text, Some(raw)),
+            let rescored = if phrases.is_empty() {
+                None
+            } else {
+                rescore_as_phrase(recognizer, &probs, &raw, &phrases)
+            };
+            let corrected = rescored.or_else(|| {
+                opts.lexicon
+                    .as_ref()
+                    .and_then(|l| l.correct(&raw))
+                    .map(|c| c.text)
+            });
+            let (text, raw_text) = match corrected {
+                Some(c) => (c, Some(raw)),
                 None => (raw, None),
             };
             Ok(TextLine {
@@ -303,6 +426,79 @@ fn crop_with_margin(gray: &GrayImage, b: BBox) -> (BBox, GrayImage) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Frames that spell `path` (one character or blank `-` per frame), each frame putting
+    /// `p` on its character and sharing the rest; `mix` moves part of a frame's mass to
+    /// another character: (frame, character, share).
+    fn frames(rec: &Recognizer, path: &str, mix: &[(usize, char, f32)]) -> Vec<f32> {
+        let k = rec.classes();
+        let mut v = vec![0.0f32; path.chars().count() * k];
+        for (t, c) in path.chars().enumerate() {
+            let class = if c == '-' {
+                0
+            } else {
+                rec.encode(&c.to_string()).unwrap()[0]
+            };
+            let row = &mut v[t * k..(t + 1) * k];
+            row.iter_mut().for_each(|x| *x = 0.02 / (k - 1) as f32);
+            row[class] = 0.98;
+            for &(ft, other, share) in mix {
+                if ft == t {
+                    let o = rec.encode(&other.to_string()).unwrap()[0];
+                    row[class] -= share;
+                    row[o] += share;
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn a_garbled_status_word_is_read_as_the_phrase_its_frames_hold() {
+        let rec = Recognizer::bundled().unwrap();
+        let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        // "IDLE" whose I frame leans to O (0.50 against 0.48) and whose D frame leans to C.
+        let p = frames(&rec, "-I-D-L-E-", &[(1, 'O', 0.50), (3, 'C', 0.30)]);
+        let decoded = rec.decode(&p, Decoder::Greedy).text();
+        assert_eq!(decoded, "ODLE");
+        let phrases = words(&["RUNNING", "IDLE", "ALARM", "FEED HOLD"]);
+        assert_eq!(
+            rescore_as_phrase(&rec, &p, &decoded, &phrases).as_deref(),
+            Some("IDLE")
+        );
+        // Two phrases the frames hold about equally: too close to call, the text stays.
+        let close = words(&["IDLE", "ICLE", "RUNNING"]);
+        assert_eq!(rescore_as_phrase(&rec, &p, &decoded, &close), None);
+        // A line that is none of the phrases stays as decoded.
+        let dro = frames(&rec, "-X- -1-1-.-2-6-0-", &[]);
+        let text = rec.decode(&dro, Decoder::Greedy).text();
+        assert_eq!(text, "X 11.260");
+        assert_eq!(rescore_as_phrase(&rec, &dro, &text, &phrases), None);
+        // A word read cleanly is left alone (even in another case).
+        let idle = frames(&rec, "-I-d-l-e-", &[]);
+        assert_eq!(rescore_as_phrase(&rec, &idle, "Idle", &phrases), None);
+        // Three letters of a four-letter word missing is not a misreading.
+        let l = frames(&rec, "---L----", &[]);
+        assert_eq!(rescore_as_phrase(&rec, &l, "L", &phrases), None);
+    }
+
+    #[test]
+    fn rescoring_phrases_come_from_the_vocabularies_in_both_cases() {
+        let v = Vocabulary::bundled("linuxcnc").unwrap();
+        let p = rescoring_phrases(&[v]);
+        for want in [
+            "Running",
+            "RUNNING",
+            "Idle",
+            "IDLE",
+            "MDI",
+            "Machine On",
+            "MACHINE ON",
+        ] {
+            assert!(p.contains(&want.to_string()), "{want} not in {p:?}");
+        }
+        assert_eq!(p.iter().filter(|x| *x == "MDI").count(), 1);
+    }
 
     #[test]
     fn lines_under_the_small_text_height_go_to_the_small_text_model() {

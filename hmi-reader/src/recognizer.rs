@@ -383,18 +383,45 @@ impl Recognizer {
         Ok(probs.to_vec())
     }
 
-    /// Recognises a prepared line (padded to [`padded_width`]; what the network makes of the
-    /// padding is dropped).
+    /// Recognises a prepared line (padded to [`padded_width`]; the frames over the padding are
+    /// not decoded).
     pub fn recognize(&self, line: &LineInput, decoder: Decoder) -> Result<Recognized, ReaderError> {
-        let probs = self.padded_probabilities(line)?;
-        let mut rec = self.decode(&probs, decoder);
+        Ok(self.recognize_with_probabilities(line, decoder)?.0)
+    }
+
+    /// [`Recognizer::recognize`], and the per-frame probabilities of the line's own frames
+    /// (those over the padding cut off).
+    pub fn recognize_with_probabilities(
+        &self,
+        line: &LineInput,
+        decoder: Decoder,
+    ) -> Result<(Recognized, Vec<f32>), ReaderError> {
+        let mut probs = self.padded_probabilities(line)?;
         let frames = line.width.div_ceil(self.stride) as usize;
-        if rec.chars.iter().any(|(_, d)| d.start >= frames) {
-            rec.chars.retain(|(_, d)| d.start < frames);
-            let dc: Vec<DecodedChar> = rec.chars.iter().map(|(_, d)| *d).collect();
-            rec.confidence = ctc::line_confidence(&dc);
-        }
-        Ok(rec)
+        probs.truncate(frames * self.classes());
+        Ok((self.decode(&probs, decoder), probs))
+    }
+
+    /// The class indices of `text`, or `None` when a character is not in the alphabet.
+    pub fn encode(&self, text: &str) -> Option<Vec<usize>> {
+        text.chars()
+            .map(|c| self.alphabet.iter().position(|&a| a == c).map(|i| i + 1))
+            .collect()
+    }
+
+    /// The probabilities `probs` (from [`Recognizer::recognize_with_probabilities`]) as
+    /// logarithms, for [`Recognizer::log_likelihood`].
+    pub fn log_probs(&self, probs: &[f32]) -> ctc::LogProbs {
+        ctc::LogProbs::new(Probs {
+            data: probs,
+            classes: self.classes(),
+        })
+    }
+
+    /// The log-probability that the frames spell `text`, over every CTC alignment; `None` when
+    /// `text` has a character the model does not know.
+    pub fn log_likelihood(&self, lp: &ctc::LogProbs, text: &str) -> Option<f64> {
+        Some(ctc::log_likelihood_of(lp, &self.encode(text)?))
     }
 
     /// Decodes probabilities from [`Recognizer::probabilities`].

@@ -83,12 +83,13 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
             .unwrap_or_else(|| panic!("{state} at {t:.2} s was never the truth then: {e}"));
         found.push(held);
     }
-    // Most changes of the reading phase (from 20 s, where the screen is in reading range) are
-    // found; BENCHMARKS.md has the latencies. Measured: 9 of 11.
+    // Nearly every change of the reading phase (from 20 s, where the screen is in reading
+    // range) is found; BENCHMARKS.md has the latencies. Measured: 12 of 12 since the reader
+    // rescores garbled status words (9 before the small-text model, 11 before the rescoring).
     found.dedup();
     let changes = spans.iter().filter(|s| s.0 >= 20.0).count();
     assert!(
-        found.len() >= 8,
+        found.len() >= 11,
         "found {} of {changes} changes: {timeline:?}",
         found.len()
     );
