@@ -132,6 +132,16 @@ pub fn rescoring_phrases(vocabularies: &[Vocabulary]) -> Vec<String> {
     out
 }
 
+/// Whether `a` and `b` are the same but for one letter at the start or the end (`STOP` and
+/// `ESTOP`, `RUN` and `RUNS`). For short words that is another word, not a misreading (the
+/// matcher's rule too): a clean `STOP` must not become `ESTOP` because its first frames hold a
+/// trace of an `E`.
+fn one_letter_more_or_less(a: &str, b: &str) -> bool {
+    let (short, long) = if a.len() < b.len() { (a, b) } else { (b, a) };
+    long.chars().count() == short.chars().count() + 1
+        && (long.starts_with(short) || long.ends_with(short))
+}
+
 /// Reads a garbled line as one of `phrases` when the recogniser's probabilities say so: the
 /// phrase's log-likelihood over every CTC alignment must lie within 3 nats per character (at
 /// most 15) of the decoded text's, and 5 nats above any other phrase's. At the camera's
@@ -159,10 +169,11 @@ pub fn rescore_as_phrase(
         .iter()
         .filter(|p| {
             let m = p.chars().count();
+            let up = p.to_uppercase();
             m + 2 >= n.div_ceil(2)
                 && m <= 2 * n + 2
-                && strsim::normalized_levenshtein(&upper, &p.to_uppercase())
-                    >= RESCORE_MIN_SIMILARITY
+                && strsim::normalized_levenshtein(&upper, &up) >= RESCORE_MIN_SIMILARITY
+                && !(m < 6 && one_letter_more_or_less(&upper, &up))
         })
         .collect();
     if near.is_empty() {
@@ -477,6 +488,20 @@ mod tests {
         // A word read cleanly is left alone (even in another case).
         let idle = frames(&rec, "-I-d-l-e-", &[]);
         assert_eq!(rescore_as_phrase(&rec, &idle, "Idle", &phrases), None);
+        // A short word with a letter more at an end is another word: a clean STOP whose first
+        // frame holds a trace of an E stays STOP.
+        let mut stop = frames(&rec, "--S-T-O-P-", &[]);
+        let (k, e) = (rec.classes(), rec.encode("E").unwrap()[0]);
+        stop[k + e] = 0.10;
+        stop[k] = 0.88;
+        let read = rec.decode(&stop, Decoder::Greedy).text();
+        assert_eq!(read, "STOP");
+        let lp = rec.log_probs(&stop);
+        let gap =
+            rec.log_likelihood(&lp, "STOP").unwrap() - rec.log_likelihood(&lp, "ESTOP").unwrap();
+        assert!(gap < 15.0, "ESTOP is {gap} nats behind: within the slack");
+        let estop = words(&["ESTOP", "RUNNING", "IDLE"]);
+        assert_eq!(rescore_as_phrase(&rec, &stop, &read, &estop), None);
         // Three letters of a four-letter word missing is not a misreading.
         let l = frames(&rec, "---L----", &[]);
         assert_eq!(rescore_as_phrase(&rec, &l, "L", &phrases), None);
