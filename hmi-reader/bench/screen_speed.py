@@ -1,7 +1,7 @@
 """Speed of whole-screen reads, cold and warm, against another build in the same run.
 
     python3 hmi-reader/bench/screen_speed.py [--tend target/release/tend] [--baseline OTHER_TEND]
-                                             [--passes 3] [--rounds 3]
+                                             [--passes 3] [--rounds 3] [--one-shot]
 
 Two sets: 12 rendered 1280x800 screens (`tend synth-screen`, 4 styles x seeds 1-3, as in
 ocr_bench.py) and the 11 LinuxCNC screenshots in ../shared/data/hmi/linuxcnc-screens (skipped
@@ -10,6 +10,8 @@ over (copies under distinct names); the first pass is a fresh process's (cold: t
 its fixed-width plans while it reads), the last is what a long-running reader sees (warm). Each
 build runs `--rounds` times, alternating with the baseline; the figures are medians of the
 per-screen `elapsed_ms` over all rounds. Lines whose text differs between the builds are counted.
+With --one-shot, each screen is instead read by a process of its own (`tend read-hmi IMAGE`, as a
+user checks one screen), the builds alternating, `--rounds` times over the set.
 """
 import argparse
 import json
@@ -32,6 +34,23 @@ def run(tend, sets):
     ms = [[by[f]["elapsed_ms"] for f in s] for s in sets]
     texts = {os.path.basename(f): [l["text"] for l in by[f]["lines"]] for f in sets[-1]}
     return ms, texts
+
+
+def one_shot(name, tend, baseline, images, rounds):
+    builds = {"tend": tend} | ({"baseline": baseline} if baseline else {})
+    ms = {b: [] for b in builds}
+    for r in range(rounds):
+        order = list(builds.items()) if r % 2 == 0 else list(reversed(builds.items()))
+        for img in images:
+            for b, exe in order:
+                m, _ = run(exe, [[img]])
+                ms[b] += m[0]
+    print(f"\n{name}: {len(images)} screens, one process per read, {rounds} rounds")
+    for b in builds:
+        print(f"| {b} | {statistics.median(ms[b]):.1f} ms median over {len(ms[b])} reads |")
+    if baseline:
+        r = statistics.median(ms["baseline"]) / statistics.median(ms["tend"])
+        print(f"one-shot: tend is {r:.2f}x the baseline's speed")
 
 
 def bench(name, tend, baseline, images, passes, rounds, tmp):
@@ -70,6 +89,7 @@ def main():
     ap.add_argument("--baseline")
     ap.add_argument("--passes", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--one-shot", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rendered = []
@@ -79,11 +99,17 @@ def main():
                 subprocess.run([args.tend, "synth-screen", "--style", style, "--seed", str(seed), "--out", p],
                                check=True, capture_output=True)
                 rendered.append(p)
-        bench("rendered 1280x800 screens", args.tend, args.baseline, rendered, args.passes, args.rounds, tmp)
+        if args.one_shot:
+            one_shot("rendered 1280x800 screens", args.tend, args.baseline, rendered, args.rounds)
+        else:
+            bench("rendered 1280x800 screens", args.tend, args.baseline, rendered, args.passes, args.rounds, tmp)
         shots_dir = os.path.join(SHARED, "data", "hmi", "linuxcnc-screens")
         if os.path.isdir(shots_dir):
             shots = sorted(os.path.join(shots_dir, f) for f in os.listdir(shots_dir) if f.endswith(".png"))
-            bench("LinuxCNC screenshots", args.tend, args.baseline, shots, args.passes, args.rounds, tmp)
+            if args.one_shot:
+                one_shot("LinuxCNC screenshots", args.tend, args.baseline, shots, args.rounds)
+            else:
+                bench("LinuxCNC screenshots", args.tend, args.baseline, shots, args.passes, args.rounds, tmp)
 
 
 if __name__ == "__main__":

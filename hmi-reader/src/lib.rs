@@ -31,5 +31,5 @@ pub use reader::Rectify;
 pub use reader::{HmiReading, ReadOptions, Reader, SMALL_TEXT_BELOW, TextLine};
 pub use recognizer::{
     ALPHABET, BUILD_AFTER, Decoder, MAX_PLANS, PLAN_STEP, PlanCache, PlanStats, Recognizer,
-    padded_width,
+    WARM_UP_LINES, padded_width,
 };

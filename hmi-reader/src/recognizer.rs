@@ -66,6 +66,12 @@ pub const MAX_PLANS: usize = 32;
 /// to come again, so that a one-off screen does not pay for plans it will not use.
 pub const BUILD_AFTER: u64 = 3;
 
+/// No plan is built before the recogniser has read this many lines: a one-shot read of a
+/// screen or two (20–45 lines each) would pay for builds it does not live to use, on the same
+/// cores that read (measured 0.90–0.92× without this), while a reader that keeps running gets
+/// its plans within its first few screens.
+pub const WARM_UP_LINES: u64 = 100;
+
 /// The recogniser: a loaded, optimised model. Cheap to share between threads (`Clone` shares
 /// the plans).
 #[derive(Clone)]
@@ -78,8 +84,9 @@ pub struct Recognizer {
 }
 
 /// Plans built for one input width. tract runs the model with a symbolic width; a plan made
-/// for one width runs 1.3–1.5× faster (BENCHMARKS.md) and takes about 5 ms to build. The
-/// second time a padded width is asked for, its plan is built on a background thread; until
+/// for one width runs 1.3–1.5× faster (BENCHMARKS.md) and takes about 5 ms to build. Once the
+/// recogniser has read [`WARM_UP_LINES`] lines and a padded width has been asked for
+/// [`BUILD_AFTER`] times, that width's plan is built on a background thread; until
 /// it is ready the symbolic plan reads those lines, so no line ever waits for a build. At most
 /// [`MAX_PLANS`] are kept, chosen by the pixels read at each width (requests × width, which is
 /// what a plan saves time on): when full, a width with twice as many replaces the plan with
@@ -105,6 +112,8 @@ pub struct PlanStats {
 #[derive(Default)]
 struct PlanState {
     stats: PlanStats,
+    /// Lines asked for, of every width.
+    requests: u64,
     ready: HashMap<u32, Runnable>,
     /// How often each padded width was asked for.
     uses: HashMap<u32, u64>,
@@ -150,7 +159,9 @@ impl PlanCache {
         }
         st.stats.symbolic_columns += u64::from(width);
         // One build at a time: a burst of new widths must not take the cores from reading.
+        st.requests += 1;
         if n >= BUILD_AFTER
+            && st.requests > WARM_UP_LINES
             && st.building.is_empty()
             && self.has_room_for(&st, n * u64::from(width))
         {
@@ -543,10 +554,19 @@ mod tests {
         };
         let first = padded_width(44);
         assert_eq!(first, 48);
-        // A width asked for fewer than BUILD_AFTER times gets no plan.
-        ask(44, BUILD_AFTER - 1);
+        // A young reader builds no plan: its first WARM_UP_LINES lines (here of a width too
+        // wide to read, so only the requests are counted) are read with the symbolic plan.
+        ask(44, BUILD_AFTER);
+        for _ in 0..WARM_UP_LINES - BUILD_AFTER {
+            assert!(rec.plans.plan_for(4096).is_none());
+        }
         std::thread::sleep(std::time::Duration::from_millis(50));
         assert!(rec.plans().ready_widths().is_empty());
+        // Then a width asked for fewer than BUILD_AFTER times gets no plan …
+        ask(40, BUILD_AFTER - 1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        assert!(rec.plans().ready_widths().is_empty());
+        // … and one asked for more gets it (44, asked for again).
         ask(44, 1);
         wait_for(&rec, first);
         // Clones share the plans.
@@ -558,10 +578,10 @@ mod tests {
             wait_for(&rec, w);
         }
         assert_eq!(rec.plans().ready_widths().len(), MAX_PLANS);
-        // The plan with the fewest columns read is 48's (BUILD_AFTER × 48). A narrow width
-        // whose requests come to less than twice that does not displace it …
+        // The plan with the fewest columns read is 48's (asked for BUILD_AFTER + 1 times). A
+        // narrow width whose requests come to less than twice that does not displace it …
         let narrow = 32;
-        let enough = 2 * BUILD_AFTER * u64::from(first) / u64::from(narrow) + 1;
+        let enough = 2 * (BUILD_AFTER + 1) * u64::from(first) / u64::from(narrow) + 1;
         ask(narrow, enough - 1);
         std::thread::sleep(std::time::Duration::from_millis(50));
         assert!(!rec.plans().ready_widths().contains(&narrow));

@@ -1,7 +1,7 @@
 //! The committed models against the reference outputs PyTorch saved at export time: a broken
 //! export, a tract upgrade that changes results, or a model/card mismatch fails here.
 
-use hmi_reader::{BUILD_AFTER, Decoder, LineInput, Recognizer, padded_width};
+use hmi_reader::{BUILD_AFTER, Decoder, LineInput, Recognizer, WARM_UP_LINES, padded_width};
 use serde_json::Value;
 
 #[test]
@@ -61,10 +61,11 @@ fn check(rec: &Recognizer, reference: &str) {
         let text = rec.decode(&probs, Decoder::Greedy).text();
         assert_eq!(text, r["greedy"].as_str().unwrap());
         // What the reader runs: the line padded to a plan width, first with the symbolic plan,
-        // then (once the width has been asked for BUILD_AFTER times) with a fixed-width plan.
+        // then (once the recogniser has read WARM_UP_LINES lines and this width BUILD_AFTER
+        // times) with a fixed-width plan.
         let padded = padded_width(width);
         padded_any |= padded > width;
-        for _ in 0..BUILD_AFTER {
+        for _ in 0..(WARM_UP_LINES + 1).max(BUILD_AFTER) {
             assert_eq!(rec.recognize(&input, Decoder::Greedy).unwrap().text(), text);
         }
         let t0 = std::time::Instant::now();
