@@ -148,7 +148,7 @@ fn one_letter_more_or_less(a: &str, b: &str) -> bool {
 /// distance the status word is 5–6 px high and decodes as `OLE` or `DLE` for `IDLE`, `AUNNING`
 /// for `RUNNING`, yet the network's probabilities still hold the word: on the bundled
 /// recording the likeliest phrase was the true one in every frame whose bottom line was the
-/// status word, the next one 25 nats or more behind (BENCHMARKS.md). A line that is not one of
+/// status word, the next one 16 nats or more behind (BENCHMARKS.md). A line that is not one of
 /// the phrases (a listing line, a number) lies far more than 15 nats below its decoded text
 /// and is kept as decoded. Returns the phrase, or `None` to keep the decoded text.
 pub fn rescore_as_phrase(
