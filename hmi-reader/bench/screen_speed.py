@@ -14,12 +14,13 @@ With --one-shot, each screen is instead read by a process of its own (`tend read
 user checks one screen), the builds alternating, `--rounds` times over the set.
 """
 import argparse
-import json
 import os
 import shutil
 import statistics
 import subprocess
 import tempfile
+
+from ocr_bench import run_tend
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
@@ -28,12 +29,12 @@ SHARED = os.path.normpath(os.path.join(ROOT, "..", "shared"))
 
 def run(tend, sets):
     """sets: list of lists of files (one list per pass) -> ([ms per pass], {file: [texts]})."""
-    files = [f for s in sets for f in s]
-    out = subprocess.run([tend, "read-hmi", "--json"] + files, capture_output=True, text=True, check=True).stdout
-    by = {r["image"]: r for r in map(json.loads, filter(str.strip, out.splitlines()))}
-    ms = [[by[f]["elapsed_ms"] for f in s] for s in sets]
+    _, ms, _, recs = run_tend(tend, [f for s in sets for f in s], single_line=False)
+    by = {r["image"]: r for r in recs}
+    it = iter(ms)
+    per_pass = [[next(it) for _ in s] for s in sets]
     texts = {os.path.basename(f): [l["text"] for l in by[f]["lines"]] for f in sets[-1]}
-    return ms, texts
+    return per_pass, texts
 
 
 def one_shot(name, tend, baseline, images, rounds):

@@ -13,6 +13,7 @@ use hmi_synth::screen::{ScreenContent, ScreenStyle, render_screen};
 use image::RgbImage;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::error::Error;
 use std::path::Path;
 use std::time::Instant;
 
@@ -21,30 +22,30 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-fn ms(reader: &Reader, img: &RgbImage, opts: &ReadOptions) -> f64 {
+fn ms(reader: &Reader, img: &RgbImage, opts: &ReadOptions) -> Result<f64, Box<dyn Error>> {
     let t0 = Instant::now();
-    let r = reader.read_screen(img, opts).expect("read");
+    let r = reader.read_screen(img, opts)?;
     std::hint::black_box(r);
-    t0.elapsed().as_secs_f64() * 1e3
+    Ok(t0.elapsed().as_secs_f64() * 1e3)
 }
 
-fn bench(name: &str, screens: &[RgbImage], rounds: usize) {
+fn bench(name: &str, screens: &[RgbImage], rounds: usize) -> Result<(), Box<dyn Error>> {
     let opts = ReadOptions::default();
     let (mut cold_a, mut cold_b, mut warm_a, mut warm_b) = (vec![], vec![], vec![], vec![]);
     let mut stats = Default::default();
     let mut plans_ready = 0;
     for round in 0..rounds {
-        let with = Reader::bundled().expect("bundled models");
-        let without = Reader::bundled().expect("bundled models").with_max_plans(0);
+        let with = Reader::bundled()?;
+        let without = Reader::bundled()?.with_max_plans(0);
         for pass in 0..4 {
             for (i, img) in screens.iter().enumerate() {
                 // Alternate which reader goes first.
                 let (a, b) = if (i + round + pass) % 2 == 0 {
-                    let a = ms(&with, img, &opts);
-                    (a, ms(&without, img, &opts))
+                    let a = ms(&with, img, &opts)?;
+                    (a, ms(&without, img, &opts)?)
                 } else {
-                    let b = ms(&without, img, &opts);
-                    (ms(&with, img, &opts), b)
+                    let b = ms(&without, img, &opts)?;
+                    (ms(&with, img, &opts)?, b)
                 };
                 if pass == 2 && i == 0 {
                     stats = with.recognizer().plans().stats();
@@ -89,9 +90,10 @@ fn bench(name: &str, screens: &[RgbImage], rounds: usize) {
         wb / wa
     );
     println!("  plans ready at the end: {plans_ready} (general model)");
+    Ok(())
 }
 
-fn main() {
+fn main() -> Result<(), Box<dyn Error>> {
     let rounds = std::env::args()
         .skip(1)
         .find_map(|a| a.parse().ok())
@@ -106,11 +108,11 @@ fn main() {
         for seed in 1..=3 {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let content = ScreenContent::random(&mut rng, &[]);
-            let screen = render_screen(style, 1280, 800, &content, &mut rng).expect("render");
+            let screen = render_screen(style, 1280, 800, &content, &mut rng)?;
             rendered.push(screen.image);
         }
     }
-    bench("rendered 1280x800 screens", &rendered, rounds);
+    bench("rendered 1280x800 screens", &rendered, rounds)?;
     let shots =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/hmi/linuxcnc-screens");
     if let Ok(dir) = std::fs::read_dir(&shots) {
@@ -123,8 +125,9 @@ fn main() {
             .iter()
             .filter_map(|p| image::open(p).ok().map(|i| i.to_rgb8()))
             .collect();
-        bench("LinuxCNC screenshots (../shared)", &imgs, rounds);
+        bench("LinuxCNC screenshots (../shared)", &imgs, rounds)?;
     } else {
         println!("LinuxCNC screenshots: ../shared absent, skipped");
     }
+    Ok(())
 }

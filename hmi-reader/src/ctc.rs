@@ -205,12 +205,7 @@ impl LogProbs {
 /// The log-probability that the frames spell `label` (class indices ≥ 1), summed over every
 /// CTC alignment (the forward algorithm, in log space). −∞ when no alignment fits, e.g. a label
 /// longer than the frames allow.
-pub fn log_likelihood(p: Probs<'_>, label: &[usize]) -> f64 {
-    log_likelihood_of(&LogProbs::new(p), label)
-}
-
-/// [`log_likelihood`] on logarithms already taken.
-pub fn log_likelihood_of(lp: &LogProbs, label: &[usize]) -> f64 {
+pub fn log_likelihood(lp: &LogProbs, label: &[usize]) -> f64 {
     let frames = lp.frames();
     if frames == 0 {
         return if label.is_empty() {
@@ -279,11 +274,14 @@ mod tests {
             classes: 2,
         };
         let want = f64::from(pa * pb + pb * pa + pa * pa).ln();
-        assert!((log_likelihood(p, &[1]) - want).abs() < 1e-6);
+        assert!((log_likelihood(&LogProbs::new(p), &[1]) - want).abs() < 1e-6);
         // The empty label: only "--".
-        assert!((log_likelihood(p, &[]) - f64::from(pb * pb).ln()).abs() < 1e-6);
+        assert!((log_likelihood(&LogProbs::new(p), &[]) - f64::from(pb * pb).ln()).abs() < 1e-6);
         // "aa" needs a blank between: three frames at least.
-        assert_eq!(log_likelihood(p, &[1, 1]), f64::NEG_INFINITY);
+        assert_eq!(
+            log_likelihood(&LogProbs::new(p), &[1, 1]),
+            f64::NEG_INFINITY
+        );
     }
 
     #[test]
@@ -298,9 +296,12 @@ mod tests {
             data: &d,
             classes: 3,
         };
-        let best = log_likelihood(p, &[1, 2, 2]);
+        let best = log_likelihood(&LogProbs::new(p), &[1, 2, 2]);
         for other in [&[1, 2][..], &[1, 2, 2, 2], &[2, 1, 2]] {
-            assert!(log_likelihood(p, other) < best - 2.0, "{other:?}");
+            assert!(
+                log_likelihood(&LogProbs::new(p), other) < best - 2.0,
+                "{other:?}"
+            );
         }
     }
 

@@ -11,6 +11,7 @@ use crate::segment::{SegmentOptions, segment_lines};
 use crate::vocab::{MatchOptions, ScreenFields, Vocabulary, read_fields_on};
 use image::{GrayImage, RgbImage, imageops};
 use serde::Serialize;
+use std::collections::HashSet;
 
 /// One line of text read from the image.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -108,28 +109,57 @@ const RESCORE_MARGIN: f64 = 5.0;
 /// The least Levenshtein similarity of the text to a phrase for the phrase to be scored.
 const RESCORE_MIN_SIMILARITY: f64 = 0.4;
 
+/// Phrases a line may be read as ([`rescore_as_phrase`]), each as written and in capitals
+/// (the screen's case is not known), with the capitals kept for comparing.
+#[derive(Debug, Clone, Default)]
+pub struct Phrases {
+    /// (form, the form in capitals), each form once.
+    forms: Vec<(String, String)>,
+}
+
+impl Phrases {
+    /// The given words and phrases (runs of spaces collapsed), each as written and in capitals.
+    pub fn new<I, S>(words: I) -> Self
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<str>,
+    {
+        let mut seen = HashSet::new();
+        let mut forms = Vec::new();
+        for w in words {
+            let w = w.as_ref().split_whitespace().collect::<Vec<_>>().join(" ");
+            for form in [w.clone(), w.to_uppercase()] {
+                if !form.is_empty() && seen.insert(form.clone()) {
+                    let upper = form.to_uppercase();
+                    forms.push((form, upper));
+                }
+            }
+        }
+        Self { forms }
+    }
+
+    /// No phrases.
+    pub fn is_empty(&self) -> bool {
+        self.forms.is_empty()
+    }
+
+    /// The forms, each once.
+    pub fn forms(&self) -> impl Iterator<Item = &str> {
+        self.forms.iter().map(|(f, _)| f.as_str())
+    }
+}
+
 /// The phrases of `vocabularies` a line may be read as: execution states, modes, ignored
-/// button texts and alarm texts, each as written and in capitals.
-pub fn rescoring_phrases(vocabularies: &[Vocabulary]) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for v in vocabularies {
-        let words = v
-            .execution
+/// button texts and alarm texts.
+pub fn rescoring_phrases(vocabularies: &[Vocabulary]) -> Phrases {
+    Phrases::new(vocabularies.iter().flat_map(|v| {
+        v.execution
             .iter()
             .flat_map(|(_, w)| w)
             .chain(v.mode.iter().flat_map(|(_, w)| w))
             .chain(&v.ignore)
-            .chain(&v.alarm_texts);
-        for w in words {
-            let w = w.split_whitespace().collect::<Vec<_>>().join(" ");
-            for form in [w.clone(), w.to_uppercase()] {
-                if !form.is_empty() && !out.contains(&form) {
-                    out.push(form);
-                }
-            }
-        }
-    }
-    out
+            .chain(&v.alarm_texts)
+    }))
 }
 
 /// Whether `a` and `b` are the same but for one letter at the start or the end (`STOP` and
@@ -155,25 +185,25 @@ pub fn rescore_as_phrase(
     recognizer: &Recognizer,
     probs: &[f32],
     decoded: &str,
-    phrases: &[String],
+    phrases: &Phrases,
 ) -> Option<String> {
     let text = decoded.split_whitespace().collect::<Vec<_>>().join(" ");
+    let upper = text.to_uppercase();
     let n = text.chars().count();
-    if n == 0 || n > RESCORE_MAX_CHARS || phrases.iter().any(|p| p.eq_ignore_ascii_case(&text)) {
+    if n == 0 || n > RESCORE_MAX_CHARS || phrases.forms.iter().any(|(_, up)| *up == upper) {
         return None;
     }
     // Only phrases within reach of the text are scored: of about the same length, and with at
     // least 40 % of their letters in common (OLE – IDLE 50 %, AUNIONG – RUNNING 57 %).
-    let upper = text.to_uppercase();
-    let near: Vec<&String> = phrases
+    let near: Vec<&(String, String)> = phrases
+        .forms
         .iter()
-        .filter(|p| {
+        .filter(|(p, up)| {
             let m = p.chars().count();
-            let up = p.to_uppercase();
             m + 2 >= n.div_ceil(2)
                 && m <= 2 * n + 2
-                && strsim::normalized_levenshtein(&upper, &up) >= RESCORE_MIN_SIMILARITY
-                && !(m < 6 && one_letter_more_or_less(&upper, &up))
+                && strsim::normalized_levenshtein(&upper, up) >= RESCORE_MIN_SIMILARITY
+                && !(m < 6 && one_letter_more_or_less(&upper, up))
         })
         .collect();
     if near.is_empty() {
@@ -181,16 +211,16 @@ pub fn rescore_as_phrase(
     }
     let lp = recognizer.log_probs(probs);
     let base = recognizer.log_likelihood(&lp, decoded)?;
-    let mut scored: Vec<(f64, &String)> = near
+    let mut scored: Vec<(f64, &(String, String))> = near
         .into_iter()
-        .filter_map(|p| Some((recognizer.log_likelihood(&lp, p)?, p)))
+        .filter_map(|f| Some((recognizer.log_likelihood(&lp, &f.0)?, f)))
         .filter(|(ll, _)| ll.is_finite())
         .collect();
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (best, phrase) = *scored.first()?;
+    let (best, (phrase, phrase_upper)) = *scored.first()?;
     let rival = scored
         .iter()
-        .find(|(_, p)| !p.eq_ignore_ascii_case(phrase))
+        .find(|(_, (_, up))| up != phrase_upper)
         .map_or(f64::NEG_INFINITY, |r| r.0);
     let slack = (RESCORE_NATS_PER_CHAR * phrase.chars().count() as f64).min(RESCORE_MAX_NATS);
     (best >= base - slack && best - rival >= RESCORE_MARGIN).then(|| phrase.clone())
@@ -332,7 +362,7 @@ impl Reader {
         let phrases = if opts.phrase_rescoring {
             rescoring_phrases(&opts.vocabularies)
         } else {
-            Vec::new()
+            Phrases::default()
         };
         let one = |(bbox, crop, ink_h): &(BBox, GrayImage, f32)| -> Result<TextLine, ReaderError> {
             let input = prepare_line(crop);
@@ -467,7 +497,7 @@ mod tests {
     #[test]
     fn a_garbled_status_word_is_read_as_the_phrase_its_frames_hold() {
         let rec = Recognizer::bundled().unwrap();
-        let words = |w: &[&str]| w.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let words = |w: &[&str]| Phrases::new(w);
         // "IDLE" whose I frame leans to O (0.50 against 0.48) and whose D frame leans to C.
         let p = frames(&rec, "-I-D-L-E-", &[(1, 'O', 0.50), (3, 'C', 0.30)]);
         let decoded = rec.decode(&p, Decoder::Greedy).text();
@@ -520,9 +550,9 @@ mod tests {
             "Machine On",
             "MACHINE ON",
         ] {
-            assert!(p.contains(&want.to_string()), "{want} not in {p:?}");
+            assert!(p.forms().any(|f| f == want), "{want} not in {p:?}");
         }
-        assert_eq!(p.iter().filter(|x| *x == "MDI").count(), 1);
+        assert_eq!(p.forms().filter(|x| *x == "MDI").count(), 1);
     }
 
     #[test]

@@ -432,7 +432,7 @@ impl Recognizer {
     /// The log-probability that the frames spell `text`, over every CTC alignment; `None` when
     /// `text` has a character the model does not know.
     pub fn log_likelihood(&self, lp: &ctc::LogProbs, text: &str) -> Option<f64> {
-        Some(ctc::log_likelihood_of(lp, &self.encode(text)?))
+        Some(ctc::log_likelihood(lp, &self.encode(text)?))
     }
 
     /// Decodes probabilities from [`Recognizer::probabilities`].

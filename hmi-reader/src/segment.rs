@@ -366,20 +366,12 @@ fn cut(
         }
     }
     if groups.len() > 1 {
-        for (a, b) in groups {
-            cut(
-                mask,
-                PixRect {
-                    x0: r.x0 + a,
-                    x1: r.x0 + b,
-                    ..r
-                },
-                opts,
-                line_h,
-                depth + 1,
-                out,
-            );
-        }
+        let pieces = groups.into_iter().map(|(a, b)| PixRect {
+            x0: r.x0 + a,
+            x1: r.x0 + b,
+            ..r
+        });
+        cut_each(mask, pieces, opts, line_h, depth, out);
         return;
     }
     // Neither projection has a gap. On a camera frame, the remnants of panel borders that noise
@@ -406,19 +398,25 @@ fn cut_bands(
     depth: u32,
     out: &mut Vec<PixRect>,
 ) {
-    for &(a, b) in bands {
-        cut(
-            mask,
-            PixRect {
-                y0: r.y0 + a,
-                y1: r.y0 + b,
-                ..r
-            },
-            opts,
-            line_h,
-            depth + 1,
-            out,
-        );
+    let pieces = bands.iter().map(|&(a, b)| PixRect {
+        y0: r.y0 + a,
+        y1: r.y0 + b,
+        ..r
+    });
+    cut_each(mask, pieces, opts, line_h, depth, out);
+}
+
+/// Cuts each piece again, one level deeper.
+fn cut_each(
+    mask: &GrayImage,
+    pieces: impl Iterator<Item = PixRect>,
+    opts: &SegmentOptions,
+    line_h: u32,
+    depth: u32,
+    out: &mut Vec<PixRect>,
+) {
+    for piece in pieces {
+        cut(mask, piece, opts, line_h, depth + 1, out);
     }
 }
 
