@@ -34,6 +34,10 @@ pub struct FontSpec {
     pub kind: FontKind,
     /// Training or held-out.
     pub split: Split,
+    /// A training font added after the first models were trained: only generators asked for
+    /// them ([`training_fonts`] with `extended`) draw with it, so older recipes make the same
+    /// data as before.
+    pub extra: bool,
     bytes: &'static [u8],
 }
 
@@ -50,6 +54,16 @@ macro_rules! font {
             name: $name,
             kind: FontKind::$kind,
             split: Split::$split,
+            extra: false,
+            bytes: include_bytes!(concat!("../fonts/", $name)),
+        }
+    };
+    ($name:literal, $kind:ident, $split:ident, extra) => {
+        FontSpec {
+            name: $name,
+            kind: FontKind::$kind,
+            split: Split::$split,
+            extra: true,
             bytes: include_bytes!(concat!("../fonts/", $name)),
         }
     };
@@ -79,11 +93,44 @@ pub const FONTS: &[FontSpec] = &[
     font!("Inconsolata.otf", Mono, Heldout),
     font!("DSEG7Modern-Regular.ttf", SevenSegment, Heldout),
     font!("DSEG14Modern-Regular.ttf", FourteenSegment, Heldout),
+    // Other weights, slants and widths of the training families (session 9), for a model that
+    // generalises to faces it never saw. None is a variant of a held-out file's own design
+    // (no DSEG Modern, Inconsolata, NotoMono, nor the held-out Liberation and DejaVu faces'
+    // slants).
+    font!("DSEG14Classic-Bold.ttf", FourteenSegment, Train, extra),
+    font!("DSEG14Classic-Light.ttf", FourteenSegment, Train, extra),
+    font!("DSEG14Classic-Italic.ttf", FourteenSegment, Train, extra),
+    font!(
+        "DSEG14ClassicMini-Regular.ttf",
+        FourteenSegment,
+        Train,
+        extra
+    ),
+    font!("DSEG7Classic-Light.ttf", SevenSegment, Train, extra),
+    font!("DSEG7Classic-Italic.ttf", SevenSegment, Train, extra),
+    font!("DSEG7ClassicMini-Regular.ttf", SevenSegment, Train, extra),
+    font!("DejaVuSans-ExtraLight.ttf", Proportional, Train, extra),
+    font!("DejaVuSerif.ttf", Proportional, Train, extra),
+    font!("LiberationSerif-Regular.ttf", Proportional, Train, extra),
+    font!("DejaVuSansMono-Oblique.ttf", Mono, Train, extra),
+    font!("NotoSansMono-Bold.ttf", Mono, Train, extra),
+    font!("Hack-Italic.ttf", Mono, Train, extra),
 ];
 
-/// The fonts of one split.
+/// The fonts of one split, without the extra training fonts.
 pub fn fonts_of(split: Split) -> Vec<&'static FontSpec> {
-    FONTS.iter().filter(|f| f.split == split).collect()
+    FONTS
+        .iter()
+        .filter(|f| f.split == split && !f.extra)
+        .collect()
+}
+
+/// The training fonts; with `extended`, the extra ones too.
+pub fn training_fonts(extended: bool) -> Vec<&'static FontSpec> {
+    FONTS
+        .iter()
+        .filter(|f| f.split == Split::Train && (extended || !f.extra))
+        .collect()
 }
 
 /// Looks a font up by file name.

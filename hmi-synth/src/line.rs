@@ -4,7 +4,7 @@
 
 use crate::augment::{self, Degradation};
 use crate::draw::{self, Rect};
-use crate::fonts::{FontKind, FontSpec, Split, fonts_of};
+use crate::fonts::{FontKind, FontSpec, Split, fonts_of, training_fonts};
 use crate::palette::Palette;
 use crate::text::{TextKind, TextSampler};
 use ab_glyph::FontRef;
@@ -32,22 +32,37 @@ pub struct LineGenerator<'a> {
     camera_share: f32,
 }
 
+fn parsed(
+    specs: Vec<&'static FontSpec>,
+) -> Result<Vec<(&'static FontSpec, FontRef<'static>)>, crate::SynthError> {
+    let fonts = specs
+        .into_iter()
+        .map(|s| s.font().map(|f| (s, f)))
+        .collect::<Result<Vec<_>, _>>()?;
+    if fonts.is_empty() {
+        return Err(crate::SynthError::NoFonts);
+    }
+    Ok(fonts)
+}
+
 impl<'a> LineGenerator<'a> {
     /// A generator of one split's fonts and texts, with G-code lines from `corpus`.
     pub fn new(corpus: &'a [String], split: Split) -> Result<Self, crate::SynthError> {
-        let fonts = fonts_of(split)
-            .into_iter()
-            .map(|s| s.font().map(|f| (s, f)))
-            .collect::<Result<Vec<_>, _>>()?;
-        if fonts.is_empty() {
-            return Err(crate::SynthError::NoFonts);
-        }
         Ok(Self {
             sampler: TextSampler::new(corpus),
-            fonts,
+            fonts: parsed(fonts_of(split))?,
             split,
             camera_share: 0.0,
         })
+    }
+
+    /// Draws training lines with the extra training fonts too ([`crate::fonts::training_fonts`]);
+    /// a held-out generator is left as it is. Without this a seed's data is as it always was.
+    pub fn with_extra_fonts(mut self, extra: bool) -> Result<Self, crate::SynthError> {
+        if extra && self.split == Split::Train {
+            self.fonts = parsed(training_fonts(true))?;
+        }
+        Ok(self)
     }
 
     /// Draws this share of the lines (0..=1) as a camera across the cell sees them: the line is

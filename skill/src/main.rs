@@ -270,6 +270,10 @@ enum Command {
         /// enlarged again); 0 leaves a seed's data as it always was.
         #[arg(long, default_value_t = 0.0)]
         camera_share: f32,
+        /// Draw training lines with the extra training fonts too (other weights, slants and
+        /// widths of the training families); off leaves a seed's data as it always was.
+        #[arg(long)]
+        extra_fonts: bool,
     },
     /// Measures fusion settings: latency and false state changes on random noisy sequences.
     FusionTradeoff {
@@ -294,8 +298,27 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader of the output went away (`tend read-hmi ... | head`): nothing is left to
+        // say, and a message about it would only be noise.
+        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Track(args) => track::run(args),
         Command::Locate(args) => {
@@ -411,16 +434,21 @@ fn main() -> Result<()> {
             threads,
             preview,
             camera_share,
+            extra_fonts,
         } => {
+            let recipe = synth::LineRecipe {
+                camera_share,
+                extra_fonts,
+            };
             let split = match split {
                 SplitArg::Train => hmi_synth::Split::Train,
                 SplitArg::Heldout => hmi_synth::Split::Heldout,
             };
             let corpus = synth::load_corpus(&gcode)?;
             if preview {
-                synth::synth_preview(&out, split, count, seed, &corpus, camera_share)
+                synth::synth_preview(&out, split, count, seed, &corpus, recipe)
             } else {
-                synth::synth_lines(&out, split, count, seed, &corpus, threads, camera_share)
+                synth::synth_lines(&out, split, count, seed, &corpus, threads, recipe)
             }
         }
     }

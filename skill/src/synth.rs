@@ -57,6 +57,23 @@ fn walk(p: &Path, out: &mut Vec<String>) -> Result<()> {
     Ok(())
 }
 
+/// How training lines are drawn beyond their split and seed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LineRecipe {
+    /// Share of lines drawn at camera resolution (see `LineGenerator::with_camera_share`).
+    pub camera_share: f32,
+    /// Draw training lines with the extra training fonts too.
+    pub extra_fonts: bool,
+}
+
+impl LineRecipe {
+    fn generator<'a>(&self, corpus: &'a [String], split: Split) -> Result<LineGenerator<'a>> {
+        Ok(LineGenerator::new(corpus, split)?
+            .with_camera_share(self.camera_share)
+            .with_extra_fonts(self.extra_fonts)?)
+    }
+}
+
 /// Writes `count` samples of `split` with seed `seed` to `out` using `threads` workers.
 pub fn synth_lines(
     out: &Path,
@@ -65,7 +82,7 @@ pub fn synth_lines(
     seed: u64,
     corpus: &[String],
     threads: usize,
-    camera_share: f32,
+    recipe: LineRecipe,
 ) -> Result<()> {
     let threads = threads.max(1);
     let per = count.div_ceil(threads);
@@ -73,8 +90,7 @@ pub fn synth_lines(
         let handles: Vec<_> = (0..threads)
             .map(|t| {
                 s.spawn(move || -> Result<Vec<u8>> {
-                    let generator =
-                        LineGenerator::new(corpus, split)?.with_camera_share(camera_share);
+                    let generator = recipe.generator(corpus, split)?;
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed.wrapping_mul(1_000_003).wrapping_add(t as u64),
                     );
@@ -115,10 +131,10 @@ pub fn synth_preview(
     n: usize,
     seed: u64,
     corpus: &[String],
-    camera_share: f32,
+    recipe: LineRecipe,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let generator = LineGenerator::new(corpus, split)?.with_camera_share(camera_share);
+    let generator = recipe.generator(corpus, split)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut tsv = String::new();
     for i in 0..n {
