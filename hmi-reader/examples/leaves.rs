@@ -1,6 +1,8 @@
 //! Prints every leaf of the segmentation of an image with its features and the text verdict.
 //!
-//!     cargo run --release -p hmi-reader --example leaves IMAGE
+//!     cargo run --release -p hmi-reader --example leaves IMAGE [MASK.png]
+//!
+//! With MASK.png, also writes the ink map the cut works on (white: ink).
 
 fn main() {
     let Some(path) = std::env::args().nth(1) else {
@@ -15,6 +17,13 @@ fn main() {
         }
     };
     let gray = hmi_reader::gray::to_gray(&img);
+    if let Some(out) = std::env::args().nth(2) {
+        let mask = hmi_reader::segment::ink_mask(&gray, &Default::default());
+        if let Err(e) = mask.save(&out) {
+            eprintln!("{out}: {e}");
+            std::process::exit(1);
+        }
+    }
     for l in hmi_reader::segment::segment_leaves(&gray, &Default::default()) {
         let b = l.bbox.rounded();
         let f = l.features;

@@ -95,10 +95,15 @@ pub struct Leaf {
 
 /// The ink map of a gray image with the options' window and contrast.
 pub fn ink_mask(gray: &GrayImage, opts: &SegmentOptions) -> GrayImage {
+    let (window, delta) = mask_params(gray, opts);
+    local_contrast_mask(gray, window, delta)
+}
+
+/// The local-mean window and the contrast of the ink map of `gray`.
+fn mask_params(gray: &GrayImage, opts: &SegmentOptions) -> (u32, u8) {
     let side = gray.width().min(gray.height()) as f32;
     let window = ((side * opts.window_frac) as u32).clamp(9, 81) | 1;
-    let delta = opts.min_delta.max(noise_delta(gray));
-    local_contrast_mask(gray, window, delta)
+    (window, opts.min_delta.max(noise_delta(gray)))
 }
 
 /// Clears straight ink runs too long for a character stroke: horizontal runs longer than
@@ -214,19 +219,93 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
         leaves.clear();
         cut(&mask, full, opts, line_h, 0, &mut leaves);
     }
-    let mut out: Vec<Leaf> = leaves
-        .into_iter()
-        .map(|r| {
-            let features = features(&mask, r);
-            Leaf {
-                bbox: r.to_bbox(),
-                features,
-                is_text: is_text(&features, opts),
+    let mut out: Vec<Leaf> = Vec::with_capacity(leaves.len());
+    for r in leaves {
+        let features = features(&mask, r);
+        let leaf = Leaf {
+            bbox: r.to_bbox(),
+            features,
+            is_text: is_text(&features, opts),
+        };
+        match heights.get(heights.len() / 2) {
+            Some(&line_h) if leaf.is_text => {
+                match recut_at_higher_contrast(gray, r, opts, line_h) {
+                    Some(parts) => out.extend(parts),
+                    None => out.push(leaf),
+                }
             }
-        })
-        .collect();
+            _ => out.push(leaf),
+        }
+    }
     reading_order(&mut out);
     out
+}
+
+/// The text lines inside a text leaf much taller than the screen's lines, found again with a
+/// higher ink contrast; `None` when the leaf is not such a leaf or none of the higher contrasts
+/// gives lines of the screen's height.
+///
+/// A title or highlight bar seen by a camera: moiré and noise break the bar's edges (slanted by
+/// the view) into dashes too short to clear as rules, and they glue the words inside the bar into
+/// one piece the height of the bar, the gaps between its fields filled. The words stand out from
+/// the bar far more than its edges and its moiré do from their surroundings, so at two, three or
+/// four times the contrast only the words are left. A leaf at least 1.6 typical line heights high
+/// and 8 wide is tried; the first contrast whose text leaves are all at most 1.3 line heights
+/// high replaces it with them.
+fn recut_at_higher_contrast(
+    gray: &GrayImage,
+    r: PixRect,
+    opts: &SegmentOptions,
+    line_h: u32,
+) -> Option<Vec<Leaf>> {
+    if (r.h() as f32) < 1.6 * line_h as f32 || r.w() < 8 * line_h {
+        return None;
+    }
+    let (window, delta) = mask_params(gray, opts);
+    // The neighbourhood of every pixel of the leaf, so that its local means are as before.
+    let m = window / 2 + 1;
+    let (x0, y0) = (r.x0.saturating_sub(m), r.y0.saturating_sub(m));
+    let (x1, y1) = ((r.x1 + m).min(gray.width()), (r.y1 + m).min(gray.height()));
+    let crop = image::imageops::crop_imm(gray, x0, y0, x1 - x0, y1 - y0).to_image();
+    let inner = PixRect {
+        x0: r.x0 - x0,
+        y0: r.y0 - y0,
+        x1: r.x1 - x0,
+        y1: r.y1 - y0,
+    };
+    for k in [2u16, 3, 4] {
+        let Ok(d) = u8::try_from(u16::from(delta) * k) else {
+            break;
+        };
+        let mut mask = local_contrast_mask(&crop, window, d);
+        remove_rules(&mut mask);
+        let mut pieces = Vec::new();
+        cut(&mask, inner, opts, line_h, 0, &mut pieces);
+        let parts: Vec<Leaf> = pieces
+            .into_iter()
+            .filter_map(|p| {
+                let features = features(&mask, p);
+                is_text(&features, opts).then(|| Leaf {
+                    bbox: BBox::new(
+                        (p.x0 + x0) as f32,
+                        (p.y0 + y0) as f32,
+                        p.w() as f32,
+                        p.h() as f32,
+                    ),
+                    features,
+                    is_text: true,
+                })
+            })
+            .collect();
+        if !parts.is_empty()
+            && parts
+                .iter()
+                .all(|l| l.features.height as f32 <= 1.3 * line_h as f32)
+        {
+            return Some(parts);
+        }
+    }
+    None
 }
 
 /// Sorts leaves into reading order: rows top to bottom (a leaf joins the current row when its

@@ -76,3 +76,34 @@ fn widgets_are_not_read_as_text() {
 fn grow(b: &BBox, m: f32) -> BBox {
     BBox::new(b.x - m, b.y - m, b.w + 2.0 * m, b.h + 2.0 * m)
 }
+
+/// A Fanuc-like screen's title bar as the cell camera saw it (seed 32 of the rendered cell
+/// recordings, frame 187, the tracked screen region in gray): moiré broke the bar's slanted edges
+/// into dashes that glued "PROGRAM CHECK" and "O5999 N00435" into one piece the bar's height.
+/// They must come out as two lines of the screen's text height, and the first must read.
+#[test]
+fn the_words_of_a_title_bar_under_moire_come_apart() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/fanuc_title_bar_moire.png"
+    );
+    let img = image::open(path).unwrap();
+    let gray = img.to_luma8();
+    let lines = segment_lines(&gray, &SegmentOptions::default());
+    let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 50.0).collect();
+    assert_eq!(bar.len(), 2, "{lines:?}");
+    for l in &bar {
+        assert!(l.h <= 10.0 && l.w < 100.0, "{l:?}");
+    }
+    let reader = hmi_reader::Reader::bundled().unwrap();
+    let opts = hmi_reader::ReadOptions {
+        rectify: hmi_reader::Rectify::Off,
+        ..Default::default()
+    };
+    let read = reader.read_screen(&img.to_rgb8(), &opts).unwrap();
+    assert!(
+        read.lines.iter().any(|l| l.text == "PROGRAM CHECK"),
+        "{:?}",
+        read.lines.iter().map(|l| &l.text).collect::<Vec<_>>()
+    );
+}
