@@ -13,6 +13,9 @@
 //! 3. Leaves that fail simple tests (height, width, ink density, strokes per column) are not
 //!    text and are dropped: frame lines, bars, plots and icons. The thresholds are measured on
 //!    rendered screens (see `hmi-reader/README.md`).
+//! 4. A text leaf far taller and wider than the screen's lines (a title or highlight bar whose
+//!    moiré-broken edges glued its fields together) is cut again at a higher ink contrast, which
+//!    leaves only its words.
 
 use crate::binarize::local_contrast_mask;
 use crate::geometry::{BBox, PixRect};

@@ -26,6 +26,11 @@ use std::collections::VecDeque;
 /// votes could never outnumber one stray reading.
 const MIN_READINGS: usize = 5;
 
+/// Seconds the block found in the newest frame that read it stays the block being run for
+/// frames that did not read it (the header with the sequence number is small and often missed;
+/// a program that moves on shows a new block soon).
+const BLOCK_MEMORY_S: f64 = 3.0;
+
 /// Window and thresholds. Defaults from `tend fusion-tradeoff` (see BENCHMARKS.md).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -169,6 +174,9 @@ pub struct Fuser {
     expected: f64,
     state: MachineState,
     seq: u64,
+    /// The newest block found in the listing: its number, what it commands (see
+    /// [`Fuser::commanded`]) and when it was read.
+    block_seen: Option<(Option<u64>, Option<Execution>, f64)>,
 }
 
 impl Fuser {
@@ -181,6 +189,7 @@ impl Fuser {
             expected: cfg.window as f64,
             state: MachineState::unavailable(0.0),
             seq: 0,
+            block_seen: None,
         }
     }
 
@@ -197,6 +206,19 @@ impl Fuser {
             self.times.pop_front();
         }
         self.expected = self.expected_readings();
+        if let Some(block) = obs.fields.block.as_deref() {
+            let n = obs.fields.line_number;
+            let mut commanded = hmi_reader::vocab::commanded_stop(block);
+            // The same block read again without its stop (`M30` read as `M50` or `H30`): an OCR
+            // slip is far likelier than a stop appearing in a block by one.
+            if let Some((Some(m), Some(c), _)) = self.block_seen
+                && n == Some(m)
+                && commanded.is_none()
+            {
+                commanded = Some(c);
+            }
+            self.block_seen = Some((n, commanded, newest));
+        }
         self.window.push_back(obs);
         let keep = MIN_READINGS.min(self.cfg.window);
         while self.window.len() > self.cfg.window
@@ -216,7 +238,14 @@ impl Fuser {
                 self.state.evidence = self.evidence(e);
                 // Hysteresis: the votes of the other states are spent; a state just left must
                 // win again on frames read after the change.
-                self.window.retain(|o| o.execution == e);
+                let commanded = self.commanded();
+                let keep: Vec<bool> = self
+                    .window
+                    .iter()
+                    .map(|o| self.refined(o, commanded) == e)
+                    .collect();
+                let mut keep = keep.into_iter();
+                self.window.retain(|_| keep.next().unwrap_or(false));
             }
             self.state.confidence = share;
         }
@@ -244,6 +273,7 @@ impl Fuser {
     /// may change while nobody looks). Returns the event when the state was something else.
     pub fn source_lost(&mut self, timestamp: f64) -> Option<StatusEvent> {
         self.window.clear();
+        self.block_seen = None;
         if self.state.execution == Execution::Unavailable {
             return None;
         }
@@ -305,14 +335,16 @@ impl Fuser {
     fn winner(&self) -> Option<(Execution, f32)> {
         let total: f32 = self.window.iter().map(|o| o.confidence.max(1e-3)).sum();
         let mut tally: Vec<(Execution, f32, usize)> = Vec::new();
+        let commanded = self.commanded();
         for o in &self.window {
             let w = o.confidence.max(1e-3);
-            match tally.iter_mut().find(|t| t.0 == o.execution) {
+            let e = self.refined(o, commanded);
+            match tally.iter_mut().find(|t| t.0 == e) {
                 Some(t) => {
                     t.1 += w;
                     t.2 += 1;
                 }
-                None => tally.push((o.execution, w, 1)),
+                None => tally.push((e, w, 1)),
             }
         }
         tally.sort_by(|a, b| b.1.total_cmp(&a.1));
@@ -348,10 +380,47 @@ impl Fuser {
         None
     }
 
+    /// The program stop or end commanded by the block being run, as the newest frame that found
+    /// it in the listing said, for [`BLOCK_MEMORY_S`] after that frame (`None` when that block
+    /// commands none, or no frame found one lately).
+    fn commanded(&self) -> Option<Execution> {
+        let (_, commanded, at) = self.block_seen?;
+        if self.state.timestamp - at <= BLOCK_MEMORY_S {
+            commanded
+        } else {
+            None
+        }
+    }
+
+    /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
+    /// not find the block being run votes for the kind of stop that block commands, as the
+    /// newest frame of the window that found it says (the matcher's `refine_by_block` for one
+    /// frame: an optional stop at `M01`, a program stop at `M00`, the program's end at `M30`):
+    /// it does not contradict that frame, it only saw less.
+    fn refined(&self, o: &Observation, commanded: Option<Execution>) -> Execution {
+        use Execution as E;
+        if o.fields.block.is_some() {
+            return o.execution;
+        }
+        match (o.execution, commanded) {
+            (
+                E::Stopped | E::Interrupted | E::FeedHold,
+                Some(k @ (E::OptionalStop | E::ProgramStopped)),
+            )
+            | (E::Stopped | E::Ready, Some(k @ E::ProgramCompleted)) => k,
+            (e, _) => e,
+        }
+    }
+
     fn evidence(&self, e: Execution) -> Evidence {
         let mut lines: Vec<String> = Vec::new();
         let mut frames = Vec::new();
-        for o in self.window.iter().filter(|o| o.execution == e) {
+        let commanded = self.commanded();
+        for o in self
+            .window
+            .iter()
+            .filter(|o| self.refined(o, commanded) == e)
+        {
             frames.push(o.frame);
             for l in &o.lines {
                 if !lines.contains(l) {
@@ -479,6 +548,70 @@ mod tests {
 
     fn feed(f: &mut Fuser, from: u64, n: u64, e: Execution) -> Vec<StatusEvent> {
         (from..from + n).filter_map(|i| f.push(obs(i, e))).collect()
+    }
+
+    /// A frame that read the block being run (its sequence number, matched in the listing).
+    fn with_block(frame: u64, e: Execution) -> Observation {
+        let mut o = obs(frame, e);
+        o.fields.line_number = Some(435);
+        o.fields.block = Some("N0435 M01 ;".into());
+        o
+    }
+
+    #[test]
+    fn frames_that_missed_the_block_support_the_kind_of_stop_the_others_read() {
+        // A Fanuc STOP at an M01: the frames that read the sequence number say OPTIONAL_STOP,
+        // the others only STOPPED. Two in five read it; the optional stop is reported, and
+        // no STOPPED before it.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 6, Execution::Active);
+        let mut events = Vec::new();
+        for i in 6..16 {
+            let o = if i % 5 == 1 || i % 5 == 3 {
+                with_block(i, Execution::OptionalStop)
+            } else {
+                obs(i, Execution::Stopped)
+            };
+            events.extend(f.push(o));
+        }
+        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+        assert_eq!(states, vec![Execution::OptionalStop]);
+        // A stop whose block was read and is no M01 stays STOPPED: its frames are evidence of
+        // their own, not support for a kind of stop nobody read.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 6, Execution::Active);
+        let mut events = Vec::new();
+        for i in 6..16 {
+            events.extend(f.push(with_block(i, Execution::Stopped)));
+        }
+        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+        assert_eq!(states, vec![Execution::Stopped]);
+        // After M30 the frames that read the status word read `****` (READY) and the few that
+        // read the header did not read the status: the block they found still says the program
+        // has ended.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 6, Execution::Active);
+        let mut events = Vec::new();
+        for i in 6..16 {
+            let o = if i == 7 || i == 9 {
+                // The second read of the header saw the block's M30 as H30.
+                let mut o = obs(i, Execution::Unknown);
+                o.fields.line_number = Some(525);
+                o.fields.block = Some(if i == 7 { "N0525 M30 ;" } else { "N0525 H30 ;" }.into());
+                o
+            } else {
+                obs(i, Execution::Ready)
+            };
+            events.extend(f.push(o));
+        }
+        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+        assert_eq!(states, vec![Execution::ProgramCompleted]);
+        // Generic stops alone are STOPPED, as before.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 6, Execution::Active);
+        let ev = feed(&mut f, 6, 10, Execution::Stopped);
+        assert_eq!(ev.len(), 1);
+        assert_eq!(ev[0].state.execution, Execution::Stopped);
     }
 
     #[test]

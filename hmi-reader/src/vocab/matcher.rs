@@ -8,7 +8,7 @@
 //! the screen names one with enough confidence, or when two lines name different ones.
 
 use super::spec::{Region, Vocabulary};
-use crate::gcode::{self, Block, Item, Repair};
+use crate::gcode::{self, Block, Expr, Item, Repair};
 use crate::geometry::BBox;
 use crate::reader::TextLine;
 use machine_state::{Alarm, AxisPosition, Execution, MachineFields};
@@ -295,6 +295,13 @@ fn read_with(
         if toks.is_empty() {
             continue;
         }
+        if c.out.fields.line_number.is_none()
+            && let Some(n) = loose_header_number(&toks)
+        {
+            c.out.fields.line_number = Some(n);
+            c.source("line_number", i, line.confidence * 0.9);
+            continue;
+        }
         if alarm(&mut c, v, i, &toks) {
             continue;
         }
@@ -340,19 +347,22 @@ fn read_with(
             );
         }
     }
-    // The current block: the listed block whose N matches the sequence number shown.
+    // The current block: the listed block whose N matches the sequence number shown, or else
+    // the only one whose N differs from it in one digit (an OCR slip in the small header).
+    let mut current = None;
     if let Some(n) = c.out.fields.line_number
-        && let Some(g) = c
-            .out
-            .gcode
-            .iter()
-            .find(|g| g.repair.block.line_number() == Some(n))
+        && let Some(g) = listed_block(&c.out.gcode, n)
     {
+        c.out.fields.line_number = g.repair.block.line_number();
         c.out.fields.block = Some(g.repair.text.clone());
         let (line, score) = (g.line, g.repair.score);
+        current = Some((program_end_or_stop(&g.repair.block), line, score));
         c.source("block", line, score);
     }
     decide(&mut c);
+    if let Some((Some(m), line, score)) = current {
+        refine_by_block(&mut c, m, line, score);
+    }
     let markers = marker_hits(lines, v, o);
     (c.fit + 2.0 * markers as f32, c.out)
 }
@@ -379,6 +389,38 @@ fn header(c: &mut Ctx<'_>, i: usize, b: &Block) -> bool {
         c.source("line_number", i, score);
     }
     true
+}
+
+/// The sequence number of a Fanuc-style header (`O1234 N00010`) whose program number the OCR
+/// garbled so that it is no block (`0S999 N00525`, `(5999 N00525`): two words, the first four
+/// or five characters ending in three digits, the second `N` and four or five digits (`O`, `D`
+/// and `U` read as 0, `I` and `L` as 1, `S` as 5, `B` as 8, `Z` as 2).
+fn loose_header_number(toks: &[String]) -> Option<u64> {
+    let [program, seq] = toks else {
+        return None;
+    };
+    let plen = program.chars().count();
+    let tail_digits = program.chars().rev().take(3).all(|ch| ch.is_ascii_digit());
+    if !(4..=5).contains(&plen) || !tail_digits {
+        return None;
+    }
+    let digits = seq.strip_prefix('N')?;
+    if !(4..=5).contains(&digits.len()) {
+        return None;
+    }
+    let fixed: Option<String> = digits
+        .chars()
+        .map(|ch| match ch {
+            '0'..='9' => Some(ch),
+            'O' | 'D' | 'U' => Some('0'),
+            'I' | 'L' => Some('1'),
+            'S' => Some('5'),
+            'B' => Some('8'),
+            'Z' => Some('2'),
+            _ => None,
+        })
+        .collect();
+    fixed?.parse().ok()
 }
 
 fn alarm(c: &mut Ctx<'_>, v: &Vocabulary, i: usize, toks: &[String]) -> bool {
@@ -731,6 +773,69 @@ fn marker_hits(lines: &[TextLine], v: &Vocabulary, o: &MatchOptions) -> usize {
 }
 
 /// Emergency beats alarm beats the rest; two different other states are a contradiction.
+/// The listed block numbered `n`; failing that, the only listed block whose number differs from
+/// `n` in one digit (both written with the same count of digits, leading zeros added).
+fn listed_block(gcode: &[GcodeLine], n: u64) -> Option<&GcodeLine> {
+    let numbered = || {
+        gcode
+            .iter()
+            .filter_map(|g| g.repair.block.line_number().map(|m| (g, m)))
+    };
+    if let Some((g, _)) = numbered().find(|&(_, m)| m == n) {
+        return Some(g);
+    }
+    let one_digit_apart = |a: u64, b: u64| {
+        let (a, b) = (a.to_string(), b.to_string());
+        let len = a.len().max(b.len());
+        let (a, b) = (format!("{a:0>len$}"), format!("{b:0>len$}"));
+        a.bytes().zip(b.bytes()).filter(|(x, y)| x != y).count() == 1
+    };
+    let mut near = numbered().filter(|&(_, m)| one_digit_apart(m, n));
+    match (near.next(), near.next()) {
+        (Some((g, _)), None) => Some(g),
+        _ => None,
+    }
+}
+
+/// The program stop or end a block's text commands (see [`program_end_or_stop`]); `None` also
+/// when the text is no block.
+pub fn commanded_stop(block: &str) -> Option<Execution> {
+    gcode::parse_block(block, 1)
+        .ok()
+        .and_then(|b| program_end_or_stop(&b))
+}
+
+/// The program stop or end a block commands: `M0`/`M00` (program stop), `M1`/`M01` (optional
+/// stop), `M2`/`M30` (program end), when it has one.
+fn program_end_or_stop(b: &Block) -> Option<Execution> {
+    b.words().find_map(|w| match (w.letter, &w.value) {
+        ('M', Expr::Number(v)) if *v == 0.0 => Some(Execution::ProgramStopped),
+        ('M', Expr::Number(v)) if *v == 1.0 => Some(Execution::OptionalStop),
+        ('M', Expr::Number(v)) if *v == 2.0 || *v == 30.0 => Some(Execution::ProgramCompleted),
+        _ => None,
+    })
+}
+
+/// Many controls show one word for every kind of stop (Fanuc's `STOP` for M00, M01 and a stop
+/// button alike; `****` for reset and for the end of a program), but a screen that also shows
+/// the block being run tells them apart: a stopped or held machine whose block is `M01` stopped
+/// at that optional stop, one whose block is `M00` at a program stop, and a stopped or ready one
+/// whose block is `M30` or `M2` has finished its program. The refined state's confidence is the
+/// lesser of the state word's and the block's.
+fn refine_by_block(c: &mut Ctx<'_>, commanded: Execution, line: usize, score: f32) {
+    use Execution as E;
+    let refined = match (c.out.execution, commanded) {
+        (E::Stopped | E::Interrupted | E::FeedHold, E::ProgramStopped | E::OptionalStop) => {
+            commanded
+        }
+        (E::Stopped | E::Ready, E::ProgramCompleted) => commanded,
+        _ => return,
+    };
+    c.out.execution = refined;
+    c.out.confidence = c.out.confidence.min(score);
+    c.source("execution", line, score);
+}
+
 fn decide(c: &mut Ctx<'_>) {
     let strongest = |e: Execution, states: &[(Execution, f32, usize)]| {
         states

@@ -10,7 +10,7 @@ mod matcher;
 mod spec;
 
 pub use matcher::{
-    FieldSource, GcodeLine, MatchOptions, ScreenFields, read_fields, read_fields_on,
+    FieldSource, GcodeLine, MatchOptions, ScreenFields, commanded_stop, read_fields, read_fields_on,
 };
 pub use spec::{BUNDLED, Region, Vocabulary, VocabularyError};
 

@@ -149,6 +149,80 @@ fn a_label_alone_takes_the_number_to_its_right_on_its_row() {
 }
 
 #[test]
+fn the_block_being_run_tells_the_kinds_of_stop_apart() {
+    let screen = |n: &str, status: &str| {
+        let header = format!("O5999 N{n}");
+        read(
+            "fanuc",
+            &[
+                header.as_str(),
+                "N0430 G03 X80.691 Y78.264 R18.013 ;",
+                "N0435 M01 ;",
+                "N0440 G01 X103.035 Y85.539 ;",
+                "N0525 M30 ;",
+                "N0527 M00 ;",
+                status,
+            ],
+        )
+    };
+    // Fanuc shows STOP for every stop; the current block says which it was.
+    assert_eq!(
+        screen("00435", "MEM STOP *** ***").execution,
+        Execution::OptionalStop
+    );
+    assert_eq!(
+        screen("00527", "MEM STOP *** ***").execution,
+        Execution::ProgramStopped
+    );
+    assert_eq!(
+        screen("00440", "MEM STOP *** ***").execution,
+        Execution::Stopped
+    );
+    // "****" after M30 is the end of the program; at any other block it is reset.
+    assert_eq!(
+        screen("00525", "MEM **** *** ***").execution,
+        Execution::ProgramCompleted
+    );
+    assert_eq!(
+        screen("00440", "MEM **** *** ***").execution,
+        Execution::Ready
+    );
+    // A running machine is running whatever its block; an alarm stays an alarm.
+    assert_eq!(
+        screen("00435", "MEM STRT MTN ***").execution,
+        Execution::Active
+    );
+    assert_eq!(
+        screen("00525", "MEM **** *** ALM").execution,
+        Execution::Alarm
+    );
+    // A slip of one digit in the small header still finds the block, when only one is that near.
+    let f = screen("80435", "MEM STOP *** ***");
+    assert_eq!(f.execution, Execution::OptionalStop);
+    assert_eq!(f.fields.line_number, Some(435));
+    assert_eq!(
+        screen("00436", "MEM STOP *** ***").execution,
+        Execution::Stopped
+    );
+    // A header whose program number the OCR garbled still gives the sequence number.
+    let f = read(
+        "fanuc",
+        &[
+            "(5999 N0U525",
+            "N0520 G01 X128.903 Y90.536 ;",
+            "N0525 M30 ;",
+            "MEM **** *** ***",
+        ],
+    );
+    assert_eq!(f.fields.line_number, Some(525));
+    assert_eq!(f.execution, Execution::ProgramCompleted);
+    assert_eq!(read("fanuc", &["X 12.5 N0435"]).fields.line_number, None);
+    // Without a sequence number the block being run is not known: the state word stands.
+    let f = read("fanuc", &["N0435 M01 ;", "MEM STOP *** ***"]);
+    assert_eq!(f.execution, Execution::Stopped);
+}
+
+#[test]
 fn program_lines_become_gcode_and_the_header_names_program_and_block() {
     let f = read(
         "fanuc",
