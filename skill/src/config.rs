@@ -20,7 +20,7 @@
 //! [reader]
 //! controller = "auto"             # or fanuc, haas, siemens, heidenhain, mazak, linuxcnc, dro
 //! min_hmi_width = 120             # screens narrower than this (pixels) are not read
-//! min_sharpness = 0.002           # crops blurrier than this are not read
+//! min_sharpness = 0.0008          # crops blurrier than this are not read
 //! max_tcp_speed = 80.0            # mm/s; frames taken while the arm moves faster are not read
 //! enlarge = 1.0                   # small screen crops are enlarged up to this many times
 //!
@@ -88,7 +88,8 @@ pub struct ReaderConfig {
     /// Screens narrower than this many frame pixels are not read.
     pub min_hmi_width: f32,
     /// Crops whose sharpness (variance of the Laplacian of the gray crop, 0..1 values) is below
-    /// this are not read.
+    /// this are not read. The default 0.0008 reads the camera's defocus of 1-2 px (0.0015
+    /// skipped it and missed a state change held only through it; see BENCHMARKS.md).
     pub min_sharpness: f32,
     /// Frames taken while the arm's TCP moves faster than this (mm/s, from the Dobot feedback)
     /// are not read.
@@ -106,7 +107,7 @@ impl Default for ReaderConfig {
         ReaderConfig {
             controller: "auto".into(),
             min_hmi_width: 120.0,
-            min_sharpness: 0.0015,
+            min_sharpness: 0.0008,
             max_tcp_speed: 80.0,
             threads: 1,
             enlarge: ENLARGE_DEFAULT,
