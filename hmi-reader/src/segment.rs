@@ -198,7 +198,8 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     if gray.width() < 2 || gray.height() < 2 {
         return Vec::new();
     }
-    let mut mask = ink_mask(gray, opts);
+    let params = mask_params(gray, opts);
+    let mut mask = local_contrast_mask(gray, params.0, params.1);
     remove_rules(&mut mask);
     let full = PixRect {
         x0: 0,
@@ -232,7 +233,7 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
         };
         match heights.get(heights.len() / 2) {
             Some(&line_h) if leaf.is_text => {
-                match recut_at_higher_contrast(gray, r, opts, line_h) {
+                match recut_at_higher_contrast(gray, params, r, opts, line_h) {
                     Some(parts) => out.extend(parts),
                     None => out.push(leaf),
                 }
@@ -245,8 +246,9 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
 }
 
 /// The text lines inside a text leaf much taller than the screen's lines, found again with a
-/// higher ink contrast; `None` when the leaf is not such a leaf or none of the higher contrasts
-/// gives lines of the screen's height.
+/// higher ink contrast (`params`: the window and contrast of the screen's ink map); `None` when
+/// the leaf is not such a leaf or none of the higher contrasts gives lines of the screen's
+/// height.
 ///
 /// A title or highlight bar seen by a camera: moiré and noise break the bar's edges (slanted by
 /// the view) into dashes too short to clear as rules, and they glue the words inside the bar into
@@ -257,6 +259,7 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
 /// high replaces it with them.
 fn recut_at_higher_contrast(
     gray: &GrayImage,
+    (window, delta): (u32, u8),
     r: PixRect,
     opts: &SegmentOptions,
     line_h: u32,
@@ -264,7 +267,6 @@ fn recut_at_higher_contrast(
     if (r.h() as f32) < 1.6 * line_h as f32 || r.w() < 8 * line_h {
         return None;
     }
-    let (window, delta) = mask_params(gray, opts);
     // The neighbourhood of every pixel of the leaf, so that its local means are as before.
     let m = window / 2 + 1;
     let (x0, y0) = (r.x0.saturating_sub(m), r.y0.saturating_sub(m));

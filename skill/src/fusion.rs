@@ -394,9 +394,9 @@ impl Fuser {
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
     /// not find the block being run votes for the kind of stop that block commands, as the
-    /// newest frame of the window that found it says (the matcher's `refine_by_block` for one
-    /// frame: an optional stop at `M01`, a program stop at `M00`, the program's end at `M30`):
-    /// it does not contradict that frame, it only saw less.
+    /// newest frame that found it says ([`Fuser::commanded`]; the matcher's `refine_by_block`
+    /// does the same within one frame: an optional stop at `M01`, a program stop at `M00`, the
+    /// program's end at `M30`): it does not contradict that frame, it only saw less.
     fn refined(&self, o: &Observation, commanded: Option<Execution>) -> Execution {
         use Execution as E;
         if o.fields.block.is_some() {
@@ -582,7 +582,9 @@ mod tests {
         feed(&mut f, 0, 6, Execution::Active);
         let mut events = Vec::new();
         for i in 6..16 {
-            events.extend(f.push(with_block(i, Execution::Stopped)));
+            let mut o = with_block(i, Execution::Stopped);
+            o.fields.block = Some("N0435 G01 X103.035 Y85.539 ;".into());
+            events.extend(f.push(o));
         }
         let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
         assert_eq!(states, vec![Execution::Stopped]);
