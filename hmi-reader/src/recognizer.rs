@@ -158,8 +158,8 @@ impl PlanCache {
             return Some(r);
         }
         st.stats.symbolic_columns += u64::from(width);
-        // One build at a time: a burst of new widths must not take the cores from reading.
         st.requests += 1;
+        // One build at a time: a burst of new widths must not take the cores from reading.
         if n >= BUILD_AFTER
             && st.requests > WARM_UP_LINES
             && st.building.is_empty()

@@ -558,44 +558,43 @@ mod tests {
         o
     }
 
+    /// The states reported when `frames` follow six ACTIVE ones.
+    fn states_after_active(frames: impl IntoIterator<Item = Observation>) -> Vec<Execution> {
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 6, Execution::Active);
+        frames
+            .into_iter()
+            .filter_map(|o| f.push(o))
+            .map(|e| e.state.execution)
+            .collect()
+    }
+
     #[test]
     fn frames_that_missed_the_block_support_the_kind_of_stop_the_others_read() {
         // A Fanuc STOP at an M01: the frames that read the sequence number say OPTIONAL_STOP,
         // the others only STOPPED. Two in five read it; the optional stop is reported, and
         // no STOPPED before it.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 6, Execution::Active);
-        let mut events = Vec::new();
-        for i in 6..16 {
-            let o = if i % 5 == 1 || i % 5 == 3 {
+        let states = states_after_active((6..16).map(|i| {
+            if i % 5 == 1 || i % 5 == 3 {
                 with_block(i, Execution::OptionalStop)
             } else {
                 obs(i, Execution::Stopped)
-            };
-            events.extend(f.push(o));
-        }
-        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+            }
+        }));
         assert_eq!(states, vec![Execution::OptionalStop]);
         // A stop whose block was read and is no M01 stays STOPPED: its frames are evidence of
         // their own, not support for a kind of stop nobody read.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 6, Execution::Active);
-        let mut events = Vec::new();
-        for i in 6..16 {
+        let states = states_after_active((6..16).map(|i| {
             let mut o = with_block(i, Execution::Stopped);
             o.fields.block = Some("N0435 G01 X103.035 Y85.539 ;".into());
-            events.extend(f.push(o));
-        }
-        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+            o
+        }));
         assert_eq!(states, vec![Execution::Stopped]);
         // After M30 the frames that read the status word read `****` (READY) and the few that
         // read the header did not read the status: the block they found still says the program
         // has ended.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 6, Execution::Active);
-        let mut events = Vec::new();
-        for i in 6..16 {
-            let o = if i == 7 || i == 9 {
+        let states = states_after_active((6..16).map(|i| {
+            if i == 7 || i == 9 {
                 // The second read of the header saw the block's M30 as H30.
                 let mut o = obs(i, Execution::Unknown);
                 o.fields.line_number = Some(525);
@@ -603,17 +602,12 @@ mod tests {
                 o
             } else {
                 obs(i, Execution::Ready)
-            };
-            events.extend(f.push(o));
-        }
-        let states: Vec<Execution> = events.iter().map(|e| e.state.execution).collect();
+            }
+        }));
         assert_eq!(states, vec![Execution::ProgramCompleted]);
         // Generic stops alone are STOPPED, as before.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 6, Execution::Active);
-        let ev = feed(&mut f, 6, 10, Execution::Stopped);
-        assert_eq!(ev.len(), 1);
-        assert_eq!(ev[0].state.execution, Execution::Stopped);
+        let states = states_after_active((6..16).map(|i| obs(i, Execution::Stopped)));
+        assert_eq!(states, vec![Execution::Stopped]);
     }
 
     #[test]

@@ -165,37 +165,20 @@ fn the_block_being_run_tells_the_kinds_of_stop_apart() {
             ],
         )
     };
-    // Fanuc shows STOP for every stop; the current block says which it was.
-    assert_eq!(
-        screen("00435", "MEM STOP *** ***").execution,
-        Execution::OptionalStop
-    );
-    assert_eq!(
-        screen("00527", "MEM STOP *** ***").execution,
-        Execution::ProgramStopped
-    );
-    assert_eq!(
-        screen("00440", "MEM STOP *** ***").execution,
-        Execution::Stopped
-    );
-    // "****" after M30 is the end of the program; at any other block it is reset.
-    assert_eq!(
-        screen("00525", "MEM **** *** ***").execution,
-        Execution::ProgramCompleted
-    );
-    assert_eq!(
-        screen("00440", "MEM **** *** ***").execution,
-        Execution::Ready
-    );
-    // A running machine is running whatever its block; an alarm stays an alarm.
-    assert_eq!(
-        screen("00435", "MEM STRT MTN ***").execution,
-        Execution::Active
-    );
-    assert_eq!(
-        screen("00525", "MEM **** *** ALM").execution,
-        Execution::Alarm
-    );
+    for (n, status, want) in [
+        // Fanuc shows STOP for every stop; the current block says which it was.
+        ("00435", "MEM STOP *** ***", Execution::OptionalStop),
+        ("00527", "MEM STOP *** ***", Execution::ProgramStopped),
+        ("00440", "MEM STOP *** ***", Execution::Stopped),
+        // "****" after M30 is the end of the program; at any other block it is reset.
+        ("00525", "MEM **** *** ***", Execution::ProgramCompleted),
+        ("00440", "MEM **** *** ***", Execution::Ready),
+        // A running machine is running whatever its block; an alarm stays an alarm.
+        ("00435", "MEM STRT MTN ***", Execution::Active),
+        ("00525", "MEM **** *** ALM", Execution::Alarm),
+    ] {
+        assert_eq!(screen(n, status).execution, want, "N{n} {status}");
+    }
     // A slip of one digit in the small header still finds the block, when only one is that near.
     let f = screen("80435", "MEM STOP *** ***");
     assert_eq!(f.execution, Execution::OptionalStop);
