@@ -1,7 +1,8 @@
 //! Backbone feasibility bench (issue 4): per-tracked-frame cost of candidate SiamRPN graphs in tract.
 //!
 //! Reads the manifest written by `train/backbone_speed.py` (one line per candidate, tab-separated:
-//! name, search-backbone ONNX, head ONNX, template-feature shape, template-backbone ONNX or `-`),
+//! name, search-backbone ONNX, head ONNX, template-feature shape, template-backbone ONNX or `-`, and
+//! optionally the input channels, 3 by default),
 //! runs the template branch once, then times search backbone + head per frame.
 //!
 //! ```text
@@ -65,22 +66,25 @@ fn main() -> Res<()> {
     );
     for line in std::fs::read_to_string(manifest)?.lines() {
         let f: Vec<&str> = line.split('\t').collect();
-        let [name, search, head, zshape, template] = f[..] else {
-            return Err(format!("bad manifest line: {line}").into());
+        // An optional sixth column gives the input channels (3 by default; 1 for the shipped gray graphs).
+        let (name, search, head, zshape, template, channels) = match f[..] {
+            [n, s, h, z, t] => (n, s, h, z, t, 3),
+            [n, s, h, z, t, c] => (n, s, h, z, t, c.parse()?),
+            _ => return Err(format!("bad manifest line: {line}").into()),
         };
         let zshape: Vec<usize> = zshape
             .split(',')
             .map(str::parse)
             .collect::<Result<_, _>>()?;
-        let s = load(search, &[1, 3, 255, 255])?;
-        let x = noise(&[1, 3, 255, 255], 1)?;
+        let s = load(search, &[1, channels, 255, 255])?;
+        let x = noise(&[1, channels, 255, 255], 1)?;
         let xf = s.run([x.clone()])?.remove(0);
         let h = load(head, &zshape)?;
         let (zf, t_ms) = if template == "-" {
             (noise(&zshape, 2)?, None)
         } else {
-            let t = load(template, &[1, 3, 127, 127])?;
-            let z = noise(&[1, 3, 127, 127], 3)?;
+            let t = load(template, &[1, channels, 127, 127])?;
+            let z = noise(&[1, channels, 127, 127], 3)?;
             let zf = t.run([z.clone()])?.remove(0);
             let ms = median_ms(runs / 4, warmup / 4, || {
                 t.run([z.clone()])?;

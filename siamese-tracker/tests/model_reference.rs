@@ -10,8 +10,8 @@ fn models() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
-fn png(name: &str) -> (usize, usize, Vec<f32>) {
-    let img = image::open(models().join(name)).unwrap().to_luma8();
+fn png(dir: &Path, name: &str) -> (usize, usize, Vec<f32>) {
+    let img = image::open(dir.join(name)).unwrap().to_luma8();
     let (w, h) = img.dimensions();
     let v = img.as_raw().iter().map(|&p| f32::from(p) / 255.0).collect();
     (w as usize, h as usize, v)
@@ -41,18 +41,29 @@ fn close(what: &str, got: &[f32], want: &[f32], abs: f32, rel: f32) {
 
 #[test]
 fn bundled_siamrpn_matches_the_export_time_reference_outputs() {
-    let text = std::fs::read_to_string(models().join("siamrpn.reference.json")).unwrap();
+    check(models(), &SiamRpnModel::bundled().unwrap());
+}
+
+/// The opt-in model with the distilled search branch (`--model siamese-tracker/models/distilled`),
+/// loaded from its folder as a user would.
+#[test]
+fn distilled_siamrpn_matches_its_export_time_reference_outputs() {
+    let dir = models().join("distilled");
+    check(&dir, &SiamRpnModel::load_dir(&dir).unwrap());
+}
+
+fn check(dir: &Path, model: &SiamRpnModel) {
+    let text = std::fs::read_to_string(dir.join("siamrpn.reference.json")).unwrap();
     let refs: Value = serde_json::from_str(&text).unwrap();
     let tol = &refs["tolerance"];
     let abs = tol["abs"].as_f64().unwrap() as f32;
     let rel = tol["rel"].as_f64().unwrap() as f32;
     let sum_rel = tol["xf_sum_rel"].as_f64().unwrap();
-    let model = SiamRpnModel::bundled().unwrap();
     let pairs = refs["pairs"].as_array().unwrap();
     assert!(pairs.len() >= 2);
     for (k, p) in pairs.iter().enumerate() {
-        let (zw, zh, z) = png(p["z_png"].as_str().unwrap());
-        let (xw, xh, x) = png(p["x_png"].as_str().unwrap());
+        let (zw, zh, z) = png(dir, p["z_png"].as_str().unwrap());
+        let (xw, xh, x) = png(dir, p["x_png"].as_str().unwrap());
         assert_eq!((zw, zh, xw, xh), (127, 127, 255, 255));
         let zf = model.template_features(&z).unwrap();
         close(
