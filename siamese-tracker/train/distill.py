@@ -396,6 +396,9 @@ def write_card(out, meta, teacher):
                      "search graph is a depth-wise separable student (distill.py Student: conv3x3/2, then "
                      "dw+pw blocks, stride 8, widths " + str(meta.get("widths")) + ", then the 3x3 adjust to C=64) "
                      "trained to reproduce the teacher's search features and, through the head, its maps")
+    card["input_normalisation"] = ("one gray channel 0..1, gray = (0.299R+0.587G+0.114B)/255; the template graph repeats "
+                                   "it to 3 channels and applies ImageNet mean/std inside, the search graph subtracts "
+                                   "0.5 inside")
     card["search_graph"] = {"input_normalisation": "one gray channel 0..1 (the graph subtracts 0.5 inside)",
                             "distillation": meta}
     with open(os.path.join(out, "siamrpn.json"), "w") as f:
