@@ -32,18 +32,11 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from model import EXEMPLAR, SEARCH, K  # noqa: E402
+from model import EXEMPLAR, SEARCH, K, cbr, dw_xcorr  # noqa: E402
+from produce import BoxSampler, add_pair_args  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODELS = os.path.join(HERE, "..", "models")
-
-
-def cbr(cin, cout, k, s=1, p=None, groups=1, act=True):
-    p = k // 2 if p is None else p
-    layers = [nn.Conv2d(cin, cout, k, s, p, groups=groups, bias=False), nn.BatchNorm2d(cout)]
-    if act:
-        layers.append(nn.ReLU(inplace=True))
-    return nn.Sequential(*layers)
 
 
 class DS(nn.Module):
@@ -51,7 +44,7 @@ class DS(nn.Module):
 
     def __init__(self, cin, cout, k=3, s=1, p=None):
         super().__init__()
-        self.dw = cbr(cin, cin, k, s, p, groups=cin)
+        self.dw = cbr(cin, cin, k, p=k // 2 if p is None else p, groups=cin, s=s)
         self.pw = cbr(cin, cout, 1, act=False)
         self.res = cin == cout and s == 1 and (p is None or p == k // 2)
 
@@ -73,14 +66,14 @@ class Student(nn.Module):
         self.widths = tuple(w)
         a, b, d, e = w
         self.body = nn.Sequential(
-            cbr(1, a, 3, 2, 0),       # 127
+            cbr(1, a, 3, s=2),        # 127
             DS(a, b, s=2, p=0),       # 63
             DS(b, d),
             DS(d, e, s=2, p=0),       # 31, stride 8
             DS(e, e, k=5),
             DS(e, e, k=5),
         )
-        self.adj = nn.Sequential(cbr(e, e, 3, 1, 0, groups=e), cbr(e, c, 1))  # 29
+        self.adj = nn.Sequential(cbr(e, e, 3, groups=e), cbr(e, c, 1))  # 29
 
     def forward(self, g):
         return self.adj(self.body(g - 0.5))
@@ -133,10 +126,7 @@ class TeacherHead(nn.Module):
         self.requires_grad_(False)
 
     def forward(self, zf, xf):
-        b, c = zf.shape[:2]
-        f = F.conv2d(xf.reshape(1, b * c, xf.shape[2], xf.shape[3]),
-                     zf.reshape(b * c, 1, zf.shape[2], zf.shape[3]), groups=b * c)
-        f = f.reshape(b, c, f.shape[2], f.shape[3])
+        f = dw_xcorr(zf, xf)
         return self.cls(f), self.loc(f)
 
 
@@ -164,7 +154,6 @@ def check_head(path=os.path.join(MODELS, "siamrpn_head.onnx")):
 
 # ---------------------------------------------------------------- produce
 def produce(a):
-    from produce import BoxSampler
     from data import photo_list
     torch.set_num_threads(1)
     os.makedirs(a.out, exist_ok=True)
@@ -215,7 +204,7 @@ def losses(student, head, x, zf, xf_t):
 
 def load_shard(p):
     with np.load(p) as d:
-        return {k: d[k] for k in ("x", "zf", "xf", "neg")}
+        return {k: d[k] for k in ("x", "zf", "xf")}
 
 
 def train(a):
@@ -428,13 +417,7 @@ def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("produce")
-    p.add_argument("--out", required=True)
-    p.add_argument("--seed", type=int, default=31)
-    p.add_argument("--shard", type=int, default=256)
-    p.add_argument("--minutes", type=float, default=60)
-    p.add_argument("--recs", default="/tmp/tend-siamrpn/rec/train_*")
-    p.add_argument("--photo-share", type=float, default=0.3)
-    p.add_argument("--neg-share", type=float, default=0.2)
+    add_pair_args(p, 31)
     t = sub.add_parser("train")
     t.add_argument("--cache", required=True)
     t.add_argument("--val-cache", default=None, help="shards from another producer seed, held out")

@@ -23,9 +23,20 @@ MEAN = [0.485, 0.456, 0.406]
 STD = [0.229, 0.224, 0.225]
 
 
-def cbr(cin, cout, k, p=0, groups=1):
-    return nn.Sequential(nn.Conv2d(cin, cout, k, padding=p, groups=groups, bias=False),
-                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+def cbr(cin, cout, k, p=0, groups=1, s=1, act=True):
+    """Conv (no bias) + BN, then ReLU unless act is False."""
+    layers = [nn.Conv2d(cin, cout, k, stride=s, padding=p, groups=groups, bias=False), nn.BatchNorm2d(cout)]
+    if act:
+        layers.append(nn.ReLU(inplace=True))
+    return nn.Sequential(*layers)
+
+
+def dw_xcorr(zf, xf):
+    """Depth-wise cross-correlation of search features xf [b,c,H,W] with template features zf [b,c,h,w]."""
+    b, c = zf.shape[:2]
+    f = F.conv2d(xf.reshape(1, b * c, xf.shape[2], xf.shape[3]),
+                 zf.reshape(b * c, 1, zf.shape[2], zf.shape[3]), groups=b * c)
+    return f.reshape(b, c, f.shape[2], f.shape[3])
 
 
 class Lite0S8(nn.Module):
@@ -89,10 +100,7 @@ class SiamRPN(nn.Module):
         return self.adj_x(self.neck(f))
 
     def head(self, zf, xf):
-        b, c = zf.shape[:2]
-        f = F.conv2d(xf.reshape(1, b * c, xf.shape[2], xf.shape[3]),
-                     zf.reshape(b * c, 1, zf.shape[2], zf.shape[3]), groups=b * c)
-        f = f.reshape(b, c, f.shape[2], f.shape[3])
+        f = dw_xcorr(zf, xf)
         return self.cls(f), self.loc(f)
 
     def forward(self, z, x):

@@ -43,15 +43,20 @@ class BoxSampler(PairSampler):
         return z, x, tb, neg, src
 
 
-def main():
-    ap = argparse.ArgumentParser()
+def add_pair_args(ap, seed):
+    """The options of a producer of pairs (this one and distill.py's)."""
     ap.add_argument("--out", required=True)
-    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--seed", type=int, default=seed)
     ap.add_argument("--shard", type=int, default=256)
     ap.add_argument("--minutes", type=float, default=60)
     ap.add_argument("--recs", default="/tmp/tend-siamrpn/rec/train_*")
     ap.add_argument("--photo-share", type=float, default=0.3)
     ap.add_argument("--neg-share", type=float, default=0.2)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    add_pair_args(ap, 11)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--engine", default="ort", choices=["ort", "torch"],
                     help="ort: run the frozen trunk exported to ONNX in onnxruntime (~10x faster than torch on CPU)")
