@@ -70,6 +70,69 @@ impl Rect {
     }
 }
 
+/// How the target has been moving: a constant-velocity prediction of the box centre, and the
+/// check that a tracker's next box is not a jump away from it. A Siamese or correlation
+/// tracker that loses its target to a look-alike does so in one step, to a place the target
+/// could not have moved to (the look-alike beside it, while the target leaves the view).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    cx: f32,
+    cy: f32,
+    vx: f32,
+    vy: f32,
+}
+
+/// Weight of the newest step in the velocity estimate.
+const VELOCITY_SMOOTHING: f32 = 0.5;
+
+impl Motion {
+    /// Starts again from `r`, at rest (after `init` or a re-detection).
+    pub fn reset(&mut self, r: Rect) {
+        (self.cx, self.cy) = r.centre();
+        (self.vx, self.vy) = (0.0, 0.0);
+    }
+
+    /// `r`'s size at the centre the motion so far predicts for the next frame.
+    pub fn predicted(&self, r: Rect) -> Rect {
+        let (cx, cy) = (self.cx + self.vx, self.cy + self.vy);
+        Rect::new(cx - r.w / 2.0, cy - r.h / 2.0, r.w, r.h)
+    }
+
+    /// Whether the centre of `r` lies within `gate` times its size (the square root of its
+    /// area) of the prediction. When it does, it becomes the position and the velocity follows
+    /// it; when not, nothing changes (see [`Motion::coast`]). A gate of 0 or less accepts all.
+    pub fn accept(&mut self, r: Rect, gate: f32) -> bool {
+        let (px, py) = (self.cx + self.vx, self.cy + self.vy);
+        let (cx, cy) = r.centre();
+        let size = (r.w * r.h).max(1.0).sqrt();
+        if gate > 0.0 && ((cx - px).powi(2) + (cy - py).powi(2)).sqrt() > gate * size {
+            return false;
+        }
+        let a = VELOCITY_SMOOTHING;
+        self.vx = (1.0 - a) * self.vx + a * (cx - self.cx);
+        self.vy = (1.0 - a) * self.vy + a * (cy - self.cy);
+        (self.cx, self.cy) = (cx, cy);
+        true
+    }
+
+    /// One frame without a believable position: `r`'s size moved on by the velocity.
+    pub fn coast(&mut self, r: Rect) -> Rect {
+        self.cx += self.vx;
+        self.cy += self.vy;
+        Rect::new(self.cx - r.w / 2.0, self.cy - r.h / 2.0, r.w, r.h)
+    }
+
+    /// Whether `r` touches an edge of a `fw × fh` frame that the motion is heading for: the
+    /// target is leaving the view, so it will not be back anywhere else at once.
+    pub fn leaving(&self, r: Rect, fw: f32, fh: f32) -> bool {
+        let slow = 0.01 * (r.w * r.h).max(1.0).sqrt();
+        (r.x <= 0.0 && self.vx < -slow)
+            || (r.y <= 0.0 && self.vy < -slow)
+            || (r.x + r.w >= fw && self.vx > slow)
+            || (r.y + r.h >= fh && self.vy > slow)
+    }
+}
+
 /// How sure the tracker is that it still sees its target.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TrackState {
@@ -235,6 +298,36 @@ impl Gray {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn motion_follows_steady_steps_and_refuses_a_jump() {
+        let mut m = Motion::default();
+        let mut r = Rect::new(100.0, 50.0, 40.0, 40.0);
+        m.reset(r);
+        // Steady steps of 10 px to the left are believed, however many.
+        for _ in 0..6 {
+            r.x -= 10.0;
+            assert!(m.accept(r, 0.6), "{r:?}");
+        }
+        // The prediction has learnt the velocity.
+        let p = m.predicted(r);
+        assert!((p.x - (r.x - 10.0)).abs() < 1.0, "{p:?}");
+        // A step of two box sizes the other way is a jump, and changes nothing.
+        let jump = Rect::new(r.x + 80.0, r.y, 40.0, 40.0);
+        assert!(!m.accept(jump, 0.6));
+        assert_eq!(m.predicted(r), p);
+        // A gate of 0 accepts anything.
+        assert!(m.clone().accept(jump, 0.0));
+        // Coasting moves on by the velocity.
+        let c = m.coast(r);
+        assert!((c.x - p.x).abs() < 1e-3, "{c:?} vs {p:?}");
+        // Heading out through the left edge is leaving; at rest, or heading in, it is not.
+        let at_edge = Rect::new(-5.0, 50.0, 40.0, 40.0);
+        assert!(m.leaving(at_edge, 320.0, 240.0));
+        assert!(!m.leaving(Rect::new(300.0, 50.0, 40.0, 40.0), 320.0, 240.0));
+        m.reset(at_edge);
+        assert!(!m.leaving(at_edge, 320.0, 240.0));
+    }
 
     /// `resample` with its tap tables gives exactly what sampling `at` point by point gives,
     /// when shrinking, enlarging and reaching past the border.

@@ -8,7 +8,7 @@
 //! frames of one machine; it is not invariant to large rotations or out-of-plane turns, which
 //! the slow template update follows when they are gradual.
 
-use crate::{Gray, Rect, Track, TrackState, Tracker};
+use crate::{Gray, Motion, Rect, Track, TrackState, Tracker};
 
 /// Settings of the correlation tracker.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,6 +36,18 @@ pub struct NccConfig {
     /// Weight of the look-alike penalty in a re-detection: a place scores its correlation with
     /// the target minus this times its best correlation with a look-alike.
     pub look_alike_weight: f32,
+    /// A re-detected place whose correlation with a look-alike exceeds its correlation with
+    /// the target by this much is taken for the look-alike and refused.
+    pub look_alike_margin: f32,
+    /// A step whose box centre lies more than this many box sizes from where the motion so
+    /// far puts it is a jump onto something else: it counts as a lost frame, the box coasts
+    /// on, and the place jumped to is remembered as a look-alike. 0 turns the check off.
+    pub jump_gate: f32,
+    /// Re-detections refused after the target is lost while leaving the view through an edge
+    /// (one a frame): what they find meanwhile is a look-alike, learnt as such.
+    pub exit_hold_off: u32,
+    /// Frames a look-alike learnt while tracking is remembered.
+    pub learnt_frames: u32,
 }
 
 impl Default for NccConfig {
@@ -51,6 +63,10 @@ impl Default for NccConfig {
             redetect_threshold: 0.6,
             drift_threshold: 0.3,
             look_alike_weight: 0.5,
+            look_alike_margin: 0.05,
+            jump_gate: 0.6,
+            exit_hold_off: 5,
+            learnt_frames: 150,
         }
     }
 }
@@ -80,7 +96,23 @@ pub struct NccTracker {
     /// the same livery beside it. A re-detection prefers the place that looks more like the
     /// target than like any of them (DaSiamRPN's distractor-aware score).
     look_alikes: Vec<Vec<f32>>,
+    /// Look-alikes learnt while tracking (places jumped to, places found just after the
+    /// target left the view) and the frame after which each is forgotten; at most
+    /// [`LEARNT_MAX`], the oldest replaced first.
+    learnt: Vec<(Vec<f32>, u64)>,
+    motion: Motion,
+    /// Frames seen: calls of `update` and `tick`, and of `redetect` when it follows another
+    /// `redetect` (a re-detection right after an update is on the same frame).
+    frame: u64,
+    /// Whether the last call was `update` or `tick`.
+    updated: bool,
+    /// Re-detections still to refuse after the target left the view, and where it left.
+    hold_off: u32,
+    exit: Rect,
 }
+
+/// Look-alikes learnt while tracking, at most.
+pub const LEARNT_MAX: usize = 8;
 
 impl NccTracker {
     /// A tracker with these settings; call [`Tracker::init`] before use.
@@ -100,7 +132,50 @@ impl NccTracker {
             likeness: 0.0,
             initialised: false,
             look_alikes: Vec::new(),
+            learnt: Vec::new(),
+            motion: Motion::default(),
+            frame: 0,
+            updated: false,
+            hold_off: 0,
+            exit: Rect::new(0.0, 0.0, 1.0, 1.0),
         }
+    }
+
+    /// Counts a frame, so that learnt look-alikes are forgotten on time. `update` calls it; a
+    /// tracker that uses this one only to propose re-detections calls it on each of its own
+    /// updates.
+    pub fn tick(&mut self) {
+        self.updated = true;
+        self.frame += 1;
+        let now = self.frame;
+        self.learnt.retain(|(_, until)| *until >= now);
+    }
+
+    /// Remembers the place `r` of `frame` as a look-alike of the target for
+    /// `learnt_frames` frames: it looked like the target but cannot be it.
+    pub fn learn_look_alike(&mut self, frame: &Gray, r: Rect) {
+        if !self.initialised || r.visible_share(frame.width as f32, frame.height as f32) < 0.5 {
+            return;
+        }
+        let t = self.template_at(frame, r);
+        if self.learnt.len() >= LEARNT_MAX {
+            self.learnt.remove(0);
+        }
+        self.learnt
+            .push((t, self.frame + u64::from(self.cfg.learnt_frames)));
+    }
+
+    /// For the next `frames` re-detections (one a frame), refuses places that neither overlap
+    /// `exit` nor lie within half its size of it, and learns them as look-alikes: the target
+    /// just left the view at `exit` and cannot be back elsewhere at once.
+    pub fn hold_off(&mut self, frames: u32, exit: Rect) {
+        self.hold_off = frames;
+        self.exit = exit;
+    }
+
+    /// How many look-alikes are known (set up and learnt).
+    pub fn look_alike_count(&self) -> usize {
+        self.look_alikes.len() + self.learnt.len()
     }
 
     fn template_size(&self, r: Rect) -> (usize, usize) {
@@ -220,25 +295,34 @@ impl NccTracker {
         out
     }
 
-    /// `look_alike_weight` times the box's best correlation with a look-alike (0 with none).
-    fn look_alike_penalty(&self, frame: &Gray, r: Rect) -> f32 {
-        if self.look_alikes.is_empty() {
-            return 0.0;
+    /// The box's best correlation with a look-alike, set up or learnt (`None` with none).
+    fn most_like_look_alike(&self, frame: &Gray, r: Rect) -> Option<f32> {
+        if self.look_alike_count() == 0 {
+            return None;
         }
         let mut p = frame.resample(r, self.tw, self.th);
         normalise(&mut p);
-        let most = self
-            .look_alikes
+        let learnt = self.learnt.iter().map(|(t, _)| t);
+        self.look_alikes
             .iter()
+            .chain(learnt)
             .map(|t| dot8(&p, t))
-            .fold(f32::MIN, f32::max);
-        self.cfg.look_alike_weight * most.max(0.0)
+            .reduce(f32::max)
     }
 
     fn template_at(&self, frame: &Gray, r: Rect) -> Vec<f32> {
         let mut t = frame.resample(r, self.tw, self.th);
         normalise(&mut t);
         t
+    }
+
+    /// Turns Lost; when the box is leaving the view, re-detections are held off.
+    fn lose(&mut self, fw: f32, fh: f32) {
+        let was = self.state;
+        self.state = TrackState::Lost;
+        if was != TrackState::Lost && self.motion.leaving(self.rect, fw, fh) {
+            self.hold_off(self.cfg.exit_hold_off, self.rect);
+        }
     }
 
     /// The current box and score without a new frame.
@@ -264,12 +348,16 @@ impl Tracker for NccTracker {
         self.score = 1.0;
         self.likeness = 1.0;
         self.initialised = true;
+        self.motion.reset(rect);
+        self.learnt.clear();
+        self.hold_off = 0;
     }
 
     fn update(&mut self, frame: &Gray) -> Track {
         if !self.initialised {
             return self.last();
         }
+        self.tick();
         let r = self.rect;
         let (cx, cy) = r.centre();
         let region = Rect::new(
@@ -307,7 +395,7 @@ impl Tracker for NccTracker {
                         self.drift_frames = 0;
                         self.current = self.first.clone();
                         self.score = c0.max(0.0);
-                        self.state = TrackState::Lost;
+                        self.lose(fw, fh);
                         self.bad_frames = self.cfg.lost_after;
                         return self.last();
                     }
@@ -316,6 +404,19 @@ impl Tracker for NccTracker {
                 }
                 self.score = (c * visible).clamp(0.0, 1.0);
                 if self.score >= self.cfg.lost_threshold {
+                    if !self.motion.accept(b, self.cfg.jump_gate) {
+                        // A jump: the place is a look-alike; the target coasts on.
+                        self.learn_look_alike(frame, b);
+                        self.rect = self.motion.coast(self.rect);
+                        self.score = 0.0;
+                        self.bad_frames += 1;
+                        if self.bad_frames >= self.cfg.lost_after {
+                            self.lose(fw, fh);
+                        } else {
+                            self.state = TrackState::Uncertain;
+                        }
+                        return self.last();
+                    }
                     self.rect = b;
                 }
                 if self.score >= self.cfg.track_threshold {
@@ -334,18 +435,18 @@ impl Tracker for NccTracker {
                     self.state = TrackState::Uncertain;
                 } else {
                     self.bad_frames += 1;
-                    self.state = if self.bad_frames >= self.cfg.lost_after {
-                        TrackState::Lost
+                    if self.bad_frames >= self.cfg.lost_after {
+                        self.lose(fw, fh);
                     } else {
-                        TrackState::Uncertain
-                    };
+                        self.state = TrackState::Uncertain;
+                    }
                 }
             }
             None => {
                 self.score = 0.0;
                 self.bad_frames += 1;
                 if self.bad_frames >= self.cfg.lost_after {
-                    self.state = TrackState::Lost;
+                    self.lose(fw, fh);
                 }
             }
         }
@@ -356,6 +457,12 @@ impl Tracker for NccTracker {
         if !self.initialised {
             return None;
         }
+        if !self.updated {
+            self.tick();
+        }
+        self.updated = false;
+        let holding = self.hold_off > 0;
+        self.hold_off = self.hold_off.saturating_sub(1);
         let fw = frame.width as f32;
         let fh = frame.height as f32;
         // Coarse pass: the first template at half its size (at least 20 pixels on its long
@@ -374,11 +481,7 @@ impl Tracker for NccTracker {
         };
         // With look-alikes known, the best place of a width may be one of them: the best few
         // of every width go on to the fine pass.
-        let per_width = if self.look_alikes.is_empty() {
-            1
-        } else {
-            1 + self.look_alikes.len().min(4)
-        };
+        let per_width = 1 + self.look_alike_count().min(4);
         let mut candidates: Vec<(f32, Rect)> = Vec::new();
         let mut bw = fw * 0.06;
         while bw <= fw * 0.95 && bw / self.aspect <= fh * 0.98 {
@@ -396,24 +499,41 @@ impl Tracker for NccTracker {
         // template, at three scales. Parts of a target often look like the whole at a smaller
         // size (the panels of a screen) and win the coarse pass, so every width gets its chance.
         // A place is ranked by its correlation with the target, less the look-alike penalty.
-        let mut best: Option<(f32, f32, Rect)> = None;
+        let mut best: Option<(f32, f32, Option<f32>, Rect)> = None;
         for (_, r) in candidates.into_iter().filter(|c| c.0 > 0.2) {
             let (cx, cy) = r.centre();
             let region = Rect::new(cx - r.w * 0.15, cy - r.h * 0.15, r.w * 0.3, r.h * 0.3);
             for k in [1.0 / 1.12, 1.0, 1.12] {
                 if let Some((c, b)) = self.search(frame, &self.first, region, r.w * k) {
-                    let rank = c - self.look_alike_penalty(frame, b);
-                    if best.is_none_or(|(br, _, _)| rank > br) {
-                        best = Some((rank, c, b));
+                    let most = self.most_like_look_alike(frame, b);
+                    let rank = c - self.cfg.look_alike_weight * most.unwrap_or(0.0).max(0.0);
+                    if best.is_none_or(|(br, _, _, _)| rank > br) {
+                        best = Some((rank, c, most, b));
                     }
                 }
             }
         }
-        let (_, c, b) = best?;
+        let (_, c, most, b) = best?;
         if c < self.cfg.redetect_threshold {
             return None;
         }
+        if holding {
+            // The target has just left the view: what looks like it away from there is
+            // something else.
+            let ((bx, by), (ex, ey)) = (b.centre(), self.exit.centre());
+            let size = (self.exit.w * self.exit.h).max(1.0).sqrt();
+            let away = (bx - ex).hypot(by - ey) > 0.5 * size && b.iou(&self.exit) < 0.1;
+            if away {
+                self.learn_look_alike(frame, b);
+                return None;
+            }
+        }
+        if most.is_some_and(|m| m >= c + self.cfg.look_alike_margin) {
+            // Clearly more like a look-alike than like the target.
+            return None;
+        }
         self.rect = b;
+        self.motion.reset(b);
         self.score = c;
         self.likeness = c;
         self.state = TrackState::Tracking;
@@ -656,8 +776,8 @@ mod tests {
     }
 
     /// A frame holding machines that share one livery and differ in a small badge: each is
-    /// (x, y, badge on the left, noise amplitude).
-    fn row(w: usize, h: usize, machines: &[(usize, usize, bool, f32)]) -> Gray {
+    /// (x, y, badge on the left, noise amplitude). Parts outside the frame are cut off.
+    fn row(w: usize, h: usize, machines: &[(i64, i64, bool, f32)]) -> Gray {
         let mut data: Vec<f32> = (0..w * h)
             .map(|i| 0.3 + 0.05 * ((i % w) as f32 * 0.37).sin() * ((i / w) as f32 * 0.23).cos())
             .collect();
@@ -671,9 +791,13 @@ mod tests {
                     // The badge is as dark as the window.
                     let mut v = if badge || window { 0.35 } else { body };
                     // Deterministic pseudo-noise.
-                    let n = (((x * 7919 + y * 104_729 + mx * 31) % 1000) as f32 / 1000.0) - 0.5;
+                    let seed = (x * 7919 + y * 104_729) as i64 + mx * 31;
+                    let n = (seed.rem_euclid(1000) as f32 / 1000.0) - 0.5;
                     v += noise * n;
-                    data[(my + y) * w + mx + x] = v;
+                    let (fx, fy) = (mx + x as i64, my + y as i64);
+                    if (0..w as i64).contains(&fx) && (0..h as i64).contains(&fy) {
+                        data[fy as usize * w + fx as usize] = v;
+                    }
                 }
             }
         }
@@ -758,5 +882,43 @@ mod tests {
             "{found:?}"
         );
         assert_eq!(t.state(), TrackState::Tracking);
+    }
+
+    /// The camera pans: the target leaves through the left edge while a look-alike (the same
+    /// livery, the badge elsewhere) is still in view. The target is reported lost, and the
+    /// look-alike is never taken for it, neither right after it left nor later; when the
+    /// target comes back it is found again.
+    #[test]
+    fn a_target_that_leaves_the_view_is_not_replaced_by_a_look_alike() {
+        let (w, h) = (400usize, 200usize);
+        let at = |tx: i64, ax: i64| row(w, h, &[(tx, 60, true, 0.0), (ax, 70, false, 0.0)]);
+        let mut t = NccTracker::new(NccConfig::default());
+        t.init(&at(100, 300), Rect::new(100.0, 60.0, 64.0, 48.0));
+        let mut lost_at = None;
+        let mut look_alike_taken = Vec::new();
+        for i in 1..60i64 {
+            // 8 px a frame to the left; the target is gone from frame 21 on (x < -64).
+            let (tx, ax) = (100 - 8 * i, 300 - 8 * i + 8 * (i - 30).max(0));
+            let f = at(tx, ax);
+            let mut tr = t.update(&f);
+            if tr.state == TrackState::Lost {
+                tr = t.redetect(&f).unwrap_or(tr);
+            }
+            if tr.state == TrackState::Lost {
+                lost_at.get_or_insert(i);
+            } else if tr.rect.iou(&Rect::new(ax as f32, 70.0, 64.0, 48.0)) > 0.3 {
+                look_alike_taken.push(i);
+            }
+        }
+        let lost_at = lost_at.expect("never reported lost");
+        assert!(lost_at <= 21 + 5, "lost at frame {lost_at}");
+        assert!(look_alike_taken.is_empty(), "{look_alike_taken:?}");
+        // The target is back beside the look-alike.
+        let back = at(60, 260);
+        let found = t.redetect(&back).expect("found again");
+        assert!(
+            found.rect.iou(&Rect::new(60.0, 60.0, 64.0, 48.0)) > 0.7,
+            "{found:?}"
+        );
     }
 }

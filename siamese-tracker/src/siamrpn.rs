@@ -10,7 +10,7 @@
 //! their card are trained and exported by `train/` (see the crate README); the template
 //! features are computed once per target.
 
-use crate::{Gray, NccConfig, NccTracker, Rect, Track, TrackState, Tracker};
+use crate::{Gray, Motion, NccConfig, NccTracker, Rect, Track, TrackState, Tracker};
 use serde::Deserialize;
 use std::path::Path;
 use std::sync::Arc;
@@ -325,6 +325,13 @@ pub struct SiamRpnConfig {
     pub lost_after: u32,
     /// Siamese score a re-detected place needs.
     pub redetect_threshold: f32,
+    /// A step whose box centre lies more than this many box sizes from where the motion so
+    /// far puts it is a jump onto a look-alike: it counts as a lost frame, the box coasts on,
+    /// and the re-detection learns the place as a look-alike. 0 turns the check off.
+    pub jump_gate: f32,
+    /// Re-detections refused after the target is lost while leaving the view through an edge
+    /// (see [`NccTracker::hold_off`]).
+    pub exit_hold_off: u32,
 }
 
 impl Default for SiamRpnConfig {
@@ -335,6 +342,8 @@ impl Default for SiamRpnConfig {
             lost_threshold: 0.3,
             lost_after: 2,
             redetect_threshold: 0.6,
+            jump_gate: 0.6,
+            exit_hold_off: 5,
         }
     }
 }
@@ -354,6 +363,7 @@ pub struct SiamRpnTracker {
     score: f32,
     low: u32,
     state: TrackState,
+    motion: Motion,
 }
 
 impl std::fmt::Debug for SiamRpnTracker {
@@ -390,6 +400,7 @@ impl SiamRpnTracker {
             score: 0.0,
             low: 0,
             state: TrackState::Lost,
+            motion: Motion::default(),
         }
     }
 
@@ -472,6 +483,7 @@ impl Tracker for SiamRpnTracker {
         let z = crop(frame, cx, cy, self.s_z(), card.exemplar_size, mean(frame));
         self.zf = self.model.template_features(&z).ok();
         self.finder.init(frame, rect);
+        self.motion.reset(rect);
         self.score = 1.0;
         self.low = 0;
         self.state = if self.zf.is_some() {
@@ -482,6 +494,7 @@ impl Tracker for SiamRpnTracker {
     }
 
     fn update(&mut self, frame: &Gray) -> Track {
+        self.finder.tick();
         if self.state == TrackState::Lost {
             return Track {
                 rect: self.rect(),
@@ -498,22 +511,37 @@ impl Tracker for SiamRpnTracker {
                 state: TrackState::Lost,
             };
         };
-        (self.cx, self.cy, self.w, self.h, self.score) = (cx, cy, w, h, score);
         let fw = frame.width as f32;
         let fh = frame.height as f32;
+        let found = Rect::new(cx - w / 2.0, cy - h / 2.0, w, h);
+        let jumped = !self.motion.accept(found, self.cfg.jump_gate);
+        if jumped {
+            // The best place is not where the target can be: a look-alike. The box coasts on.
+            if score >= self.cfg.lost_threshold {
+                self.finder.learn_look_alike(frame, found);
+            }
+            (self.cx, self.cy) = self.motion.coast(self.rect()).centre();
+            self.score = 0.0;
+        } else {
+            (self.cx, self.cy, self.w, self.h, self.score) = (cx, cy, w, h, score);
+        }
         let out_of_view = self.rect().visible_share(fw, fh) < 0.3;
-        if score < self.cfg.lost_threshold || out_of_view {
+        if jumped || self.score < self.cfg.lost_threshold || out_of_view {
             self.low += 1;
         } else {
             self.low = 0;
         }
         self.state = if self.low >= self.cfg.lost_after {
+            if self.motion.leaving(self.rect(), fw, fh) {
+                self.finder.hold_off(self.cfg.exit_hold_off, self.rect());
+            }
             TrackState::Lost
-        } else if score >= self.cfg.track_threshold && self.low == 0 {
+        } else if self.score >= self.cfg.track_threshold && self.low == 0 {
             TrackState::Tracking
         } else {
             TrackState::Uncertain
         };
+        let score = self.score;
         Track {
             rect: self.rect(),
             score,
@@ -532,6 +560,7 @@ impl Tracker for SiamRpnTracker {
         match self.step(frame, fm) {
             Some((cx, cy, w, h, score)) if score >= self.cfg.redetect_threshold => {
                 (self.cx, self.cy, self.w, self.h, self.score) = (cx, cy, w, h, score);
+                self.motion.reset(self.rect());
                 self.low = 0;
                 self.state = TrackState::Tracking;
                 Some(Track {
