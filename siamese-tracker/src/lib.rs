@@ -102,7 +102,7 @@ impl Motion {
     /// area) of the prediction. When it does, it becomes the position and the velocity follows
     /// it; when not, nothing changes (see [`Motion::coast`]). A gate of 0 or less accepts all.
     pub fn accept(&mut self, r: Rect, gate: f32) -> bool {
-        let (px, py) = (self.cx + self.vx, self.cy + self.vy);
+        let (px, py) = self.predicted(r).centre();
         let (cx, cy) = r.centre();
         let size = (r.w * r.h).max(1.0).sqrt();
         if gate > 0.0 && ((cx - px).powi(2) + (cy - py).powi(2)).sqrt() > gate * size {
