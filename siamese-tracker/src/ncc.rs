@@ -174,7 +174,7 @@ impl NccTracker {
     }
 
     /// How many look-alikes are known (set up and learnt).
-    pub fn look_alike_count(&self) -> usize {
+    fn look_alike_count(&self) -> usize {
         self.look_alikes.len() + self.learnt.len()
     }
 
