@@ -9,6 +9,7 @@
 //! trained.
 #![warn(missing_docs)]
 
+pub mod close;
 pub mod ncc;
 pub mod siamrpn;
 

@@ -8,6 +8,7 @@
 //! frames of one machine; it is not invariant to large rotations or out-of-plane turns, which
 //! the slow template update follows when they are gradual.
 
+use crate::close::{CloseUp, fills_view};
 use crate::{Gray, Motion, Rect, Track, TrackState, Tracker};
 
 /// Settings of the correlation tracker.
@@ -48,7 +49,19 @@ pub struct NccConfig {
     pub exit_hold_off: u32,
     /// Frames a look-alike learnt while tracking is remembered.
     pub learnt_frames: u32,
+    /// A re-detection looks for boxes at least this share of the set-up width: small patches
+    /// of anything match a template shrunk far enough. (There is no upper bound: a camera
+    /// that comes up to its target sees it many times its set-up size.)
+    pub redetect_min_scale: f32,
+    /// A target about to be lost at this many times its set-up size, covering 40 % of the
+    /// frame or more, fills the view (the camera is at it): the tracker follows the view
+    /// instead (see [`crate::close`]), Uncertain, and tries a re-detection every
+    /// [`CLOSE_UP_RECHECK`] frames. 0 turns this off.
+    pub close_up_growth: f32,
 }
+
+/// Frames between re-detections while the view is followed.
+pub const CLOSE_UP_RECHECK: u32 = 10;
 
 impl Default for NccConfig {
     fn default() -> Self {
@@ -67,6 +80,8 @@ impl Default for NccConfig {
             jump_gate: 0.6,
             exit_hold_off: 5,
             learnt_frames: 150,
+            redetect_min_scale: 0.25,
+            close_up_growth: 2.0,
         }
     }
 }
@@ -109,6 +124,10 @@ pub struct NccTracker {
     /// Re-detections still to refuse after the target left the view, and where it left.
     hold_off: u32,
     exit: Rect,
+    /// The box given to `init`.
+    set_up: Rect,
+    /// The view followed while the target fills it.
+    close: CloseUp,
 }
 
 /// Look-alikes learnt while tracking, at most.
@@ -138,6 +157,8 @@ impl NccTracker {
             updated: false,
             hold_off: 0,
             exit: Rect::new(0.0, 0.0, 1.0, 1.0),
+            set_up: Rect::new(0.0, 0.0, 1.0, 1.0),
+            close: CloseUp::default(),
         }
     }
 
@@ -316,13 +337,53 @@ impl NccTracker {
         t
     }
 
-    /// Turns Lost; when the box is leaving the view, re-detections are held off.
-    fn lose(&mut self, fw: f32, fh: f32) {
+    /// Turns Lost; when the box is leaving the view, re-detections are held off. A target
+    /// grown to fill the view is not lost: the view is followed instead (Uncertain).
+    fn lose(&mut self, frame: &Gray) {
+        let (fw, fh) = (frame.width as f32, frame.height as f32);
         let was = self.state;
+        if self.cfg.close_up_growth > 0.0
+            && fills_view(self.rect, self.set_up, self.cfg.close_up_growth, fw, fh)
+        {
+            self.close.begin(frame, self.rect);
+            self.rect = self.rect.clamped(fw, fh);
+            self.score = self.close.score();
+            self.likeness = 0.0;
+            self.state = TrackState::Uncertain;
+            return;
+        }
         self.state = TrackState::Lost;
         if was != TrackState::Lost && self.motion.leaving(self.rect, fw, fh) {
             self.hold_off(self.cfg.exit_hold_off, self.rect);
         }
+    }
+
+    /// Whether the tracker is following the view because the target fills it.
+    pub fn close_up(&self) -> bool {
+        self.close.active()
+    }
+
+    /// One frame while the target fills the view: a re-detection now and then, else the box
+    /// moves with the view; Lost when the view is left.
+    fn follow_view(&mut self, frame: &Gray) -> Track {
+        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1
+            && let Some(t) = self.redetect(frame)
+        {
+            return t;
+        }
+        match self.close.follow(frame) {
+            Some(r) => {
+                self.rect = r;
+                self.score = self.close.score();
+                self.state = TrackState::Uncertain;
+            }
+            None => {
+                self.score = 0.0;
+                self.bad_frames = self.cfg.lost_after;
+                self.state = TrackState::Lost;
+            }
+        }
+        self.last()
     }
 
     /// The current box and score without a new frame.
@@ -351,6 +412,8 @@ impl Tracker for NccTracker {
         self.motion.reset(rect);
         self.learnt.clear();
         self.hold_off = 0;
+        self.set_up = rect;
+        self.close.end();
     }
 
     fn update(&mut self, frame: &Gray) -> Track {
@@ -358,6 +421,9 @@ impl Tracker for NccTracker {
             return self.last();
         }
         self.tick();
+        if self.close.active() {
+            return self.follow_view(frame);
+        }
         let r = self.rect;
         let (cx, cy) = r.centre();
         let region = Rect::new(
@@ -395,7 +461,7 @@ impl Tracker for NccTracker {
                         self.drift_frames = 0;
                         self.current = self.first.clone();
                         self.score = c0.max(0.0);
-                        self.lose(fw, fh);
+                        self.lose(frame);
                         self.bad_frames = self.cfg.lost_after;
                         return self.last();
                     }
@@ -411,7 +477,7 @@ impl Tracker for NccTracker {
                         self.score = 0.0;
                         self.bad_frames += 1;
                         if self.bad_frames >= self.cfg.lost_after {
-                            self.lose(fw, fh);
+                            self.lose(frame);
                         } else {
                             self.state = TrackState::Uncertain;
                         }
@@ -436,7 +502,7 @@ impl Tracker for NccTracker {
                 } else {
                     self.bad_frames += 1;
                     if self.bad_frames >= self.cfg.lost_after {
-                        self.lose(fw, fh);
+                        self.lose(frame);
                     } else {
                         self.state = TrackState::Uncertain;
                     }
@@ -446,7 +512,7 @@ impl Tracker for NccTracker {
                 self.score = 0.0;
                 self.bad_frames += 1;
                 if self.bad_frames >= self.cfg.lost_after {
-                    self.lose(fw, fh);
+                    self.lose(frame);
                 }
             }
         }
@@ -466,8 +532,9 @@ impl Tracker for NccTracker {
         let fw = frame.width as f32;
         let fh = frame.height as f32;
         // Coarse pass: the first template at half its size (at least 20 pixels on its long
-        // side), over the whole frame, box widths from 6 % of the frame to nearly all of it in
-        // steps of 1.25; the best place at each width is a candidate.
+        // side), over the whole frame, box widths from 6 % of the frame to nearly all of it
+        // (and at least `redetect_min_scale` of the set-up width) in steps of 1.25; the best
+        // place at each width is a candidate.
         let k = (self.tw.max(self.th) as f32 / 20.0).clamp(1.0, 2.0);
         let coarse = NccTracker {
             tw: ((self.tw as f32 / k) as usize).max(6),
@@ -484,6 +551,9 @@ impl Tracker for NccTracker {
         let per_width = 1 + self.look_alike_count().min(4);
         let mut candidates: Vec<(f32, Rect)> = Vec::new();
         let mut bw = fw * 0.06;
+        while bw < self.set_up.w * self.cfg.redetect_min_scale {
+            bw *= 1.25;
+        }
         while bw <= fw * 0.95 && bw / self.aspect <= fh * 0.98 {
             let bh = bw / self.aspect;
             let region = Rect::new(bw / 2.0, bh / 2.0, fw - bw, fh - bh);
@@ -534,6 +604,7 @@ impl Tracker for NccTracker {
         }
         self.rect = b;
         self.motion.reset(b);
+        self.close.end();
         self.score = c;
         self.likeness = c;
         self.state = TrackState::Tracking;
@@ -806,6 +877,25 @@ mod tests {
             height: h as u32,
             data,
         }
+    }
+
+    /// A copy of the target a fifth of its set-up size is not the target: a re-detection
+    /// does not look that small (without the bound it takes the copy).
+    #[test]
+    fn re_detection_does_not_take_a_far_smaller_copy_for_the_target() {
+        let set_up = scene(480, 270, 100.0, 60.0, 200.0, 1.0);
+        let small = scene(480, 270, 300.0, 150.0, 40.0, 1.0);
+        let mut bounded = NccTracker::new(NccConfig::default());
+        bounded.init(&set_up, Rect::new(100.0, 60.0, 200.0, 140.0));
+        let mut unbounded = NccTracker::new(NccConfig {
+            redetect_min_scale: 0.0,
+            ..NccConfig::default()
+        });
+        unbounded.init(&set_up, Rect::new(100.0, 60.0, 200.0, 140.0));
+        let copy = Rect::new(300.0, 150.0, 40.0, 28.0);
+        let found = unbounded.redetect(&small).expect("the copy matches");
+        assert!(found.rect.iou(&copy) > 0.3, "{found:?}");
+        assert_eq!(bounded.redetect(&small), None);
     }
 
     #[test]

@@ -10,6 +10,8 @@
 //! their card are trained and exported by `train/` (see the crate README); the template
 //! features are computed once per target.
 
+use crate::close::{CloseUp, fills_view};
+use crate::ncc::CLOSE_UP_RECHECK;
 use crate::{Gray, Motion, NccConfig, NccTracker, Rect, Track, TrackState, Tracker};
 use serde::Deserialize;
 use std::path::Path;
@@ -332,6 +334,10 @@ pub struct SiamRpnConfig {
     /// Re-detections refused after the target is lost while leaving the view through an edge
     /// (see [`NccTracker::hold_off`]).
     pub exit_hold_off: u32,
+    /// A target about to be lost at this many times its set-up size, covering 40 % of the
+    /// frame or more, fills the view: the view is followed instead, as
+    /// [`NccConfig::close_up_growth`] says. 0 turns this off.
+    pub close_up_growth: f32,
 }
 
 impl Default for SiamRpnConfig {
@@ -344,6 +350,7 @@ impl Default for SiamRpnConfig {
             redetect_threshold: 0.6,
             jump_gate: 0.6,
             exit_hold_off: 5,
+            close_up_growth: 2.0,
         }
     }
 }
@@ -364,6 +371,10 @@ pub struct SiamRpnTracker {
     low: u32,
     state: TrackState,
     motion: Motion,
+    /// The box given to `init`.
+    set_up: Rect,
+    /// The view followed while the target fills it.
+    close: CloseUp,
 }
 
 impl std::fmt::Debug for SiamRpnTracker {
@@ -401,6 +412,8 @@ impl SiamRpnTracker {
             low: 0,
             state: TrackState::Lost,
             motion: Motion::default(),
+            set_up: Rect::new(0.0, 0.0, 1.0, 1.0),
+            close: CloseUp::default(),
         }
     }
 
@@ -416,6 +429,37 @@ impl SiamRpnTracker {
     fn s_z(&self) -> f32 {
         let c = self.model.card.context_amount * (self.w + self.h);
         ((self.w + c) * (self.h + c)).sqrt()
+    }
+
+    fn set_rect(&mut self, r: Rect) {
+        (self.cx, self.cy) = r.centre();
+        (self.w, self.h) = (r.w, r.h);
+    }
+
+    /// One frame while the target fills the view: a re-detection now and then, else the box
+    /// moves with the view; Lost when the view is left.
+    fn follow_view(&mut self, frame: &Gray) -> Track {
+        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1
+            && let Some(t) = self.redetect(frame)
+        {
+            return t;
+        }
+        match self.close.follow(frame) {
+            Some(r) => {
+                self.set_rect(r);
+                self.score = self.close.score();
+                self.state = TrackState::Uncertain;
+            }
+            None => {
+                self.score = 0.0;
+                self.state = TrackState::Lost;
+            }
+        }
+        Track {
+            rect: self.rect(),
+            score: self.score,
+            state: self.state,
+        }
     }
 
     /// One search around the current box: the new box and its raw score, pysot's way. `None`
@@ -484,6 +528,8 @@ impl Tracker for SiamRpnTracker {
         self.zf = self.model.template_features(&z).ok();
         self.finder.init(frame, rect);
         self.motion.reset(rect);
+        self.set_up = rect;
+        self.close.end();
         self.score = 1.0;
         self.low = 0;
         self.state = if self.zf.is_some() {
@@ -501,6 +547,9 @@ impl Tracker for SiamRpnTracker {
                 score: 0.0,
                 state: TrackState::Lost,
             };
+        }
+        if self.close.active() {
+            return self.follow_view(frame);
         }
         let fm = mean(frame);
         let Some((cx, cy, w, h, score)) = self.step(frame, fm) else {
@@ -532,10 +581,20 @@ impl Tracker for SiamRpnTracker {
             self.low = 0;
         }
         self.state = if self.low >= self.cfg.lost_after {
-            if self.motion.leaving(self.rect(), fw, fh) {
-                self.finder.hold_off(self.cfg.exit_hold_off, self.rect());
+            if self.cfg.close_up_growth > 0.0
+                && fills_view(self.rect(), self.set_up, self.cfg.close_up_growth, fw, fh)
+            {
+                // The camera is at the target: follow the view.
+                self.close.begin(frame, self.rect());
+                self.set_rect(self.rect().clamped(fw, fh));
+                self.score = self.close.score();
+                TrackState::Uncertain
+            } else {
+                if self.motion.leaving(self.rect(), fw, fh) {
+                    self.finder.hold_off(self.cfg.exit_hold_off, self.rect());
+                }
+                TrackState::Lost
             }
-            TrackState::Lost
         } else if self.score >= self.cfg.track_threshold && self.low == 0 {
             TrackState::Tracking
         } else {
@@ -561,6 +620,7 @@ impl Tracker for SiamRpnTracker {
             Some((cx, cy, w, h, score)) if score >= self.cfg.redetect_threshold => {
                 (self.cx, self.cy, self.w, self.h, self.score) = (cx, cy, w, h, score);
                 self.motion.reset(self.rect());
+                self.close.end();
                 self.low = 0;
                 self.state = TrackState::Tracking;
                 Some(Track {

@@ -165,14 +165,21 @@ struct Seen {
     visible: f64,
 }
 
-/// Renders `tend sim record`'s lost-and-found preset (seed 7, 8 s at 480x270) into `dir`: the
+/// Renders `tend sim record`'s `preset` (`seed`, `seconds` at 480x270) into `dir`: the
 /// machines of each frame.
-fn render_lost_and_found(dir: &Path) -> Vec<Vec<Seen>> {
+fn render(dir: &Path, preset: &str, seed: u32, seconds: u32) -> Vec<Vec<Seen>> {
     tend_ok(
         Command::new(env!("CARGO_BIN_EXE_tend"))
-            .args(["sim", "record", "--seed", "7", "--preset", "lost-and-found"])
-            .args(["--size", "480x270", "--seconds", "8", "--format", "frames"])
-            .arg("--out")
+            .args([
+                "sim",
+                "record",
+                "--seed",
+                &seed.to_string(),
+                "--preset",
+                preset,
+            ])
+            .args(["--size", "480x270", "--seconds", &seconds.to_string()])
+            .args(["--format", "frames", "--out"])
             .arg(dir),
     );
     let t: Value = serde_json::from_slice(&std::fs::read(dir.join("truth.json")).unwrap()).unwrap();
@@ -197,6 +204,22 @@ fn render_lost_and_found(dir: &Path) -> Vec<Vec<Seen>> {
         .collect()
 }
 
+/// `tend track --tracker kind` over the frames `render` wrote to `dir`, from `init`: one
+/// `x,y,w,h,score` row a frame.
+fn track_rows(dir: &Path, kind: &str, init: [f64; 4]) -> Vec<[f64; 5]> {
+    tend_ok(
+        Command::new(env!("CARGO_BIN_EXE_tend"))
+            .arg("track")
+            .arg("--frames")
+            .arg(dir.join("frames"))
+            .args(["--tracker", kind, "--init"])
+            .arg(format!("{},{},{},{}", init[0], init[1], init[2], init[3])),
+    )
+    .lines()
+    .map(parse)
+    .collect()
+}
+
 /// The target leaves the view while look-alike machines stay in it (`tend sim record`'s
 /// lost-and-found preset, seed 7, 8 s at 480x270): `tend track` must say Lost within 5 frames,
 /// must not follow a look-alike meanwhile, and must find the target again within 10 frames of
@@ -208,7 +231,7 @@ fn render_lost_and_found(dir: &Path) -> Vec<Vec<Seen>> {
 fn a_machine_that_leaves_is_lost_not_swapped_for_a_look_alike_and_found_again() {
     let dir = std::env::temp_dir().join(format!("tend-lostfound-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let truth = render_lost_and_found(&dir);
+    let truth = render(&dir, "lost-and-found", 7, 8);
     let target = |i: usize| truth[i].iter().find(|m| m.target).unwrap();
     let gone = |i: usize| target(i).bbox.is_none() || target(i).visible < 0.05;
     let left = (1..truth.len())
@@ -219,20 +242,9 @@ fn a_machine_that_leaves_is_lost_not_swapped_for_a_look_alike_and_found_again() 
         .expect("the target comes back");
     let init = target(0).bbox.unwrap();
     for kind in ["ncc", "siamrpn"] {
-        let out = tend_ok(
-            Command::new(env!("CARGO_BIN_EXE_tend"))
-                .arg("track")
-                .arg("--frames")
-                .arg(dir.join("frames"))
-                .args(["--tracker", kind, "--init"])
-                .arg(format!("{},{},{},{}", init[0], init[1], init[2], init[3])),
-        );
-        let rows: Vec<[f64; 4]> = out
-            .lines()
-            .map(|l| {
-                let r = parse(l);
-                [r[0], r[1], r[2], r[3]]
-            })
+        let rows: Vec<[f64; 4]> = track_rows(&dir, kind, init)
+            .into_iter()
+            .map(|r| [r[0], r[1], r[2], r[3]])
             .collect();
         assert_eq!(rows.len(), truth.len(), "{kind}");
         let lost = |i: usize| rows[i][2] <= 0.0;
@@ -258,6 +270,47 @@ fn a_machine_that_leaves_is_lost_not_swapped_for_a_look_alike_and_found_again() 
             refound,
             "{kind}: not found again within 10 frames of frame {back}"
         );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The camera comes up to the machine until it fills the view (`tend sim record`'s approach
+/// preset, seed 7, 10 s at 480x270; from frame 140 on less than 30 % of the machine is in
+/// view). The machine has not gone: `tend track` must keep a box on it (the view it fills)
+/// on those frames, with a score no higher than 0.5 (a guess, not a match), for both
+/// trackers. Before the close-up (`siamese_tracker::close`) the SiamRPN reported Lost on all
+/// 160 of those frames and the correlation tracker kept a confident box (score 1.0) on the
+/// wrong place (IoU 0) on all of them.
+#[test]
+fn a_machine_the_camera_comes_up_to_is_followed_not_lost() {
+    let dir = std::env::temp_dir().join(format!("tend-approach-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let truth = render(&dir, "approach", 7, 10);
+    let target = |i: usize| truth[i].iter().find(|m| m.target).unwrap();
+    let close: Vec<usize> = (0..truth.len())
+        .filter(|&i| target(i).bbox.is_some() && target(i).visible < 0.3)
+        .collect();
+    assert!(close.len() >= 100, "the camera comes up to the machine");
+    let init = target(0).bbox.unwrap();
+    for kind in ["ncc", "siamrpn"] {
+        let rows = track_rows(&dir, kind, init);
+        assert_eq!(rows.len(), truth.len(), "{kind}");
+        let on: Vec<usize> = close
+            .iter()
+            .copied()
+            .filter(|&i| {
+                let r = rows[i];
+                r[2] > 0.0 && iou([r[0], r[1], r[2], r[3]], target(i).bbox.unwrap()) > 0.5
+            })
+            .collect();
+        assert!(
+            on.len() * 10 >= close.len() * 9,
+            "{kind}: on the machine on {} of {} close frames",
+            on.len(),
+            close.len()
+        );
+        let sure: Vec<usize> = on.iter().copied().filter(|&i| rows[i][4] > 0.5).collect();
+        assert!(sure.is_empty(), "{kind}: a confident score at {sure:?}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
