@@ -58,6 +58,9 @@ pub struct NccConfig {
     /// instead (see [`crate::close`]), Uncertain, and tries a re-detection every
     /// [`CLOSE_UP_RECHECK`] frames. 0 turns this off.
     pub close_up_growth: f32,
+    /// Weight of the set-up template in choosing each frame's size (against the updated
+    /// template's correlation); 0 chooses by the updated template alone.
+    pub scale_anchor: f32,
 }
 
 /// Frames between re-detections while the view is followed.
@@ -82,6 +85,7 @@ impl Default for NccConfig {
             learnt_frames: 150,
             redetect_min_scale: 0.25,
             close_up_growth: 2.0,
+            scale_anchor: 0.5,
         }
     }
 }
@@ -363,13 +367,20 @@ impl NccTracker {
         self.close.active()
     }
 
-    /// One frame while the target fills the view: a re-detection now and then, else the box
-    /// moves with the view; Lost when the view is left.
+    /// One frame while the target fills the view: a re-detection now and then (taken when
+    /// its box is at least the set-up size), else the box moves with the view; Lost when the
+    /// view is left.
     fn follow_view(&mut self, frame: &Gray) -> Track {
-        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1
-            && let Some(t) = self.redetect(frame)
-        {
-            return t;
+        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1 {
+            // Backing off, the camera sees the whole target big first: a small match now is
+            // something else.
+            let mut probe = self.clone();
+            if let Some(t) = probe.redetect(frame)
+                && t.rect.w >= self.set_up.w
+            {
+                *self = probe;
+                return t;
+            }
         }
         match self.close.follow(frame) {
             Some(r) => {
@@ -432,16 +443,27 @@ impl Tracker for NccTracker {
             r.w * (self.cfg.search_factor - 1.0),
             r.h * (self.cfg.search_factor - 1.0),
         );
-        let mut best: Option<(f32, Rect)> = None;
+        let mut best: Option<(f32, f32, Rect)> = None;
+        let a = self.cfg.scale_anchor;
         for k in [1.0 / self.cfg.scale_step, 1.0, self.cfg.scale_step] {
             if let Some((c, b)) = self.search(frame, &self.current, region, r.w * k) {
+                // The size is chosen with the set-up template too: the updated one follows
+                // whatever the box holds, a part of the target included, so alone it lets
+                // the box stay small while the target grows.
+                let c0 = if a > 0.0 {
+                    dot8(&self.template_at(frame, b), &self.first)
+                } else {
+                    0.0
+                };
                 // A small preference for keeping the size: scale changes must earn it.
+                let rank = (1.0 - a) * c + a * c0 + if k == 1.0 { 0.01 } else { 0.0 };
                 let c = if k == 1.0 { c + 0.01 } else { c };
-                if best.is_none_or(|(bc, _)| c > bc) {
-                    best = Some((c, b));
+                if best.is_none_or(|(br, _, _)| rank > br) {
+                    best = Some((rank, c, b));
                 }
             }
         }
+        let best = best.map(|(_, c, b)| (c, b));
         let fw = frame.width as f32;
         let fh = frame.height as f32;
         match best {
@@ -925,6 +947,39 @@ mod tests {
         t.set_look_alikes(&crops);
         let aware = t.redetect(&later).expect("found");
         assert!(aware.rect.iou(&truth) > 0.7, "{aware:?}");
+    }
+
+    /// A small screen the camera comes up to grows sevenfold, 2 % a frame, while its exposure
+    /// flickers; the box must grow with it. Choosing the size by the updated template alone
+    /// (`scale_anchor` 0) the box lags behind.
+    #[test]
+    fn a_small_target_that_grows_steadily_is_followed_at_its_size() {
+        let run = |anchor: f32| {
+            let mut t = NccTracker::new(NccConfig {
+                scale_anchor: anchor,
+                ..NccConfig::default()
+            });
+            let (px, py, mut size) = (140.0f32, 100.0f32, 30.0f32);
+            t.init(
+                &scene(400, 300, px, py, size, 1.0),
+                Rect::new(px, py, size, size * 0.7),
+            );
+            let mut worst = 1f32;
+            for i in 0..100 {
+                size *= 1.02;
+                // The content changes with the screen's state: the exposure flickers.
+                let gain = if i % 9 == 4 { 0.8 } else { 1.0 };
+                let tr = t.update(&scene(400, 300, px - size / 4.0, py, size, gain));
+                let truth = Rect::new(px - size / 4.0, py, size, size * 0.7);
+                worst = worst.min(tr.rect.iou(&truth));
+            }
+            worst
+        };
+        // Measured: worst IoU 0.86 anchored, 0.77 not.
+        let anchored = run(NccConfig::default().scale_anchor);
+        assert!(anchored > 0.8, "worst IoU {anchored}");
+        let unanchored = run(0.0);
+        assert!(unanchored < anchored - 0.05, "{unanchored} vs {anchored}");
     }
 
     #[test]

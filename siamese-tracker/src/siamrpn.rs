@@ -436,13 +436,20 @@ impl SiamRpnTracker {
         (self.w, self.h) = (r.w, r.h);
     }
 
-    /// One frame while the target fills the view: a re-detection now and then, else the box
-    /// moves with the view; Lost when the view is left.
+    /// One frame while the target fills the view: a re-detection now and then (taken when
+    /// its box is at least the set-up size), else the box moves with the view; Lost when the
+    /// view is left.
     fn follow_view(&mut self, frame: &Gray) -> Track {
-        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1
-            && let Some(t) = self.redetect(frame)
-        {
-            return t;
+        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1 {
+            // Backing off, the camera sees the whole target big first: a small match now is
+            // something else.
+            let mut probe = self.clone();
+            if let Some(t) = probe.redetect(frame)
+                && t.rect.w >= self.set_up.w
+            {
+                *self = probe;
+                return t;
+            }
         }
         match self.close.follow(frame) {
             Some(r) => {
