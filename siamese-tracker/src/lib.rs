@@ -4,6 +4,7 @@
 //! * [`Tracker`]: what the pipeline needs of a tracker.
 //! * [`ncc::NccTracker`]: normalised cross-correlation at three scales with a slowly updated
 //!   template and re-detection over a scale pyramid; the classical baseline.
+//! * [`close`]: following the view while a target the camera has come up to fills it.
 //!
 //! The Siamese RPN model of seed 002 (see README.md) implements the same trait when it is
 //! trained.
