@@ -165,7 +165,7 @@ fn shifted_correlation(a: &[f32], b: &[f32], w: usize, h: usize, dx: i32, dy: i3
     (cov / (va * vb).sqrt()) as f32
 }
 
-/// The shift of the view from `a` to `b` (in view pixels, to a tenth of a pixel by a
+/// The shift of the view from `a` to `b` (in view pixels, to a fraction of a pixel by a
 /// parabola through the peak and its neighbours) and its correlation; `None` for a flat view.
 fn best_shift(a: &[f32], b: &[f32], w: usize, h: usize) -> Option<(f32, f32, f32)> {
     let n = (2 * MAX_SHIFT + 1) as usize;

@@ -362,11 +362,6 @@ impl NccTracker {
         }
     }
 
-    /// Whether the tracker is following the view because the target fills it.
-    pub fn close_up(&self) -> bool {
-        self.close.active()
-    }
-
     /// One frame while the target fills the view: a re-detection now and then (taken when
     /// its box is at least the set-up size), else the box moves with the view; Lost when the
     /// view is left.
@@ -967,7 +962,7 @@ mod tests {
             let mut worst = 1f32;
             for i in 0..100 {
                 size *= 1.02;
-                // The content changes with the screen's state: the exposure flickers.
+                // The exposure flickers.
                 let gain = if i % 9 == 4 { 0.8 } else { 1.0 };
                 let tr = t.update(&scene(400, 300, px - size / 4.0, py, size, gain));
                 let truth = Rect::new(px - size / 4.0, py, size, size * 0.7);
