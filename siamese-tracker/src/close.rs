@@ -6,7 +6,7 @@
 //! (another scene, a cut), when the box has moved mostly out of the frame (the camera turned
 //! away), or when a re-detection finds the whole target again (the camera backed off).
 
-use crate::{Gray, Rect};
+use crate::{Gray, Rect, Track, Tracker};
 
 /// Width of the copies of the frame whose shifts are measured.
 const VIEW_W: usize = 96;
@@ -16,6 +16,8 @@ const MAX_SHIFT: i32 = 9;
 const MIN_VIEW_CORRELATION: f32 = 0.5;
 /// Share of the frame the box must still cover.
 const MIN_COVER: f32 = 0.25;
+/// Frames between re-detections while the view is followed.
+pub const RECHECK_EVERY: u32 = 10;
 
 /// Whether a target whose tracker is about to lose it at `r` fills the view of a `fw × fh`
 /// frame: `r` is at least `grown` times the size (square root of the area) of `set_up`, the
@@ -70,6 +72,18 @@ impl CloseUp {
         self.frames = 0;
     }
 
+    /// Begins on `frame` when a tracker about to lose its target at `r` finds that it fills
+    /// the view (see [`fills_view`]; a `grown` of 0 never does); whether it began.
+    pub fn begin_if_filling(&mut self, frame: &Gray, r: Rect, set_up: Rect, grown: f32) -> bool {
+        let (fw, fh) = (frame.width as f32, frame.height as f32);
+        if grown > 0.0 && fills_view(r, set_up, grown, fw, fh) {
+            self.begin(frame, r);
+            true
+        } else {
+            false
+        }
+    }
+
     /// Ends it.
     pub fn end(&mut self) {
         self.rect = None;
@@ -120,6 +134,25 @@ impl CloseUp {
         self.frames += 1;
         Some(moved.clamped(fw, fh))
     }
+}
+
+/// The whole-frame re-detection a tracker following the view for `followed` frames tries
+/// every [`RECHECK_EVERY`] frames: on a copy of `tracker`, which replaces it when the box
+/// found is at least as wide as `set_up` (backing off, the camera sees the whole target big
+/// first; a small match now is something else).
+pub(crate) fn recheck<T: Tracker + Clone>(
+    tracker: &mut T,
+    followed: u32,
+    set_up: Rect,
+    frame: &Gray,
+) -> Option<Track> {
+    if followed % RECHECK_EVERY != RECHECK_EVERY - 1 {
+        return None;
+    }
+    let mut probe = tracker.clone();
+    let t = probe.redetect(frame).filter(|t| t.rect.w >= set_up.w)?;
+    *tracker = probe;
+    Some(t)
 }
 
 /// A small copy of the whole frame, `VIEW_W` wide: (pixels, width, height, frame pixels per

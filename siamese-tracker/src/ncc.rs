@@ -8,7 +8,7 @@
 //! frames of one machine; it is not invariant to large rotations or out-of-plane turns, which
 //! the slow template update follows when they are gradual.
 
-use crate::close::{CloseUp, fills_view};
+use crate::close::{CloseUp, recheck};
 use crate::{Gray, Motion, Rect, Track, TrackState, Tracker};
 
 /// Settings of the correlation tracker.
@@ -56,15 +56,12 @@ pub struct NccConfig {
     /// A target about to be lost at this many times its set-up size, covering 40 % of the
     /// frame or more, fills the view (the camera is at it): the tracker follows the view
     /// instead (see [`crate::close`]), Uncertain, and tries a re-detection every
-    /// [`CLOSE_UP_RECHECK`] frames. 0 turns this off.
+    /// [`crate::close::RECHECK_EVERY`] frames. 0 turns this off.
     pub close_up_growth: f32,
     /// Weight of the set-up template in choosing each frame's size (against the updated
     /// template's correlation); 0 chooses by the updated template alone.
     pub scale_anchor: f32,
 }
-
-/// Frames between re-detections while the view is followed.
-pub const CLOSE_UP_RECHECK: u32 = 10;
 
 impl Default for NccConfig {
     fn default() -> Self {
@@ -346,10 +343,10 @@ impl NccTracker {
     fn lose(&mut self, frame: &Gray) {
         let (fw, fh) = (frame.width as f32, frame.height as f32);
         let was = self.state;
-        if self.cfg.close_up_growth > 0.0
-            && fills_view(self.rect, self.set_up, self.cfg.close_up_growth, fw, fh)
+        if self
+            .close
+            .begin_if_filling(frame, self.rect, self.set_up, self.cfg.close_up_growth)
         {
-            self.close.begin(frame, self.rect);
             self.rect = self.rect.clamped(fw, fh);
             self.score = self.close.score();
             self.likeness = 0.0;
@@ -366,16 +363,9 @@ impl NccTracker {
     /// its box is at least the set-up size), else the box moves with the view; Lost when the
     /// view is left.
     fn follow_view(&mut self, frame: &Gray) -> Track {
-        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1 {
-            // Backing off, the camera sees the whole target big first: a small match now is
-            // something else.
-            let mut probe = self.clone();
-            if let Some(t) = probe.redetect(frame)
-                && t.rect.w >= self.set_up.w
-            {
-                *self = probe;
-                return t;
-            }
+        let (followed, set_up) = (self.close.frames(), self.set_up);
+        if let Some(t) = recheck(self, followed, set_up, frame) {
+            return t;
         }
         match self.close.follow(frame) {
             Some(r) => {

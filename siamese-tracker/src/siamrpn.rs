@@ -10,8 +10,7 @@
 //! their card are trained and exported by `train/` (see the crate README); the template
 //! features are computed once per target.
 
-use crate::close::{CloseUp, fills_view};
-use crate::ncc::CLOSE_UP_RECHECK;
+use crate::close::{CloseUp, recheck};
 use crate::{Gray, Motion, NccConfig, NccTracker, Rect, Track, TrackState, Tracker};
 use serde::Deserialize;
 use std::path::Path;
@@ -440,16 +439,9 @@ impl SiamRpnTracker {
     /// its box is at least the set-up size), else the box moves with the view; Lost when the
     /// view is left.
     fn follow_view(&mut self, frame: &Gray) -> Track {
-        if self.close.frames() % CLOSE_UP_RECHECK == CLOSE_UP_RECHECK - 1 {
-            // Backing off, the camera sees the whole target big first: a small match now is
-            // something else.
-            let mut probe = self.clone();
-            if let Some(t) = probe.redetect(frame)
-                && t.rect.w >= self.set_up.w
-            {
-                *self = probe;
-                return t;
-            }
+        let (followed, set_up) = (self.close.frames(), self.set_up);
+        if let Some(t) = recheck(self, followed, set_up, frame) {
+            return t;
         }
         match self.close.follow(frame) {
             Some(r) => {
@@ -588,11 +580,12 @@ impl Tracker for SiamRpnTracker {
             self.low = 0;
         }
         self.state = if self.low >= self.cfg.lost_after {
-            if self.cfg.close_up_growth > 0.0
-                && fills_view(self.rect(), self.set_up, self.cfg.close_up_growth, fw, fh)
+            let (r, set_up) = (self.rect(), self.set_up);
+            if self
+                .close
+                .begin_if_filling(frame, r, set_up, self.cfg.close_up_growth)
             {
                 // The camera is at the target: follow the view.
-                self.close.begin(frame, self.rect());
                 self.set_rect(self.rect().clamped(fw, fh));
                 self.score = self.close.score();
                 TrackState::Uncertain
