@@ -81,7 +81,7 @@ impl Default for NccConfig {
             exit_hold_off: 5,
             learnt_frames: 150,
             redetect_min_scale: 0.25,
-            close_up_growth: 2.0,
+            close_up_growth: 1.5,
             scale_anchor: 0.5,
         }
     }

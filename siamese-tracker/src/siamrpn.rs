@@ -22,6 +22,11 @@ const BUNDLED_SEARCH: &[u8] = include_bytes!("../models/siamrpn_search.onnx");
 const BUNDLED_HEAD: &[u8] = include_bytes!("../models/siamrpn_head.onnx");
 const BUNDLED_CARD: &str = include_str!("../models/siamrpn.json");
 
+/// A box may grow to this many times the frame's width and height. A target the camera comes
+/// up to grows past the frame; a box held to the frame's size would not grow enough for the
+/// close-up to take over ([`crate::close`]) and the target would be reported Lost.
+const MAX_BOX_FRAMES: f32 = 2.0;
+
 /// Why the model could not be loaded or run.
 #[derive(Debug)]
 pub struct ModelError(pub String);
@@ -349,7 +354,7 @@ impl Default for SiamRpnConfig {
             redetect_threshold: 0.6,
             jump_gate: 0.6,
             exit_hold_off: 5,
-            close_up_growth: 2.0,
+            close_up_growth: 1.5,
         }
     }
 }
@@ -503,8 +508,8 @@ impl SiamRpnTracker {
         Some((
             cx.clamp(0.0, fw),
             cy.clamp(0.0, fh),
-            w.clamp(10f32.min(fw), fw.max(1.0)),
-            h.clamp(10f32.min(fh), fh.max(1.0)),
+            w.clamp(10f32.min(fw), fw.max(1.0) * MAX_BOX_FRAMES),
+            h.clamp(10f32.min(fh), fh.max(1.0) * MAX_BOX_FRAMES),
             score,
         ))
     }

@@ -274,18 +274,23 @@ fn a_machine_that_leaves_is_lost_not_swapped_for_a_look_alike_and_found_again() 
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The camera comes up to the machine until it fills the view (`tend sim record`'s approach
-/// preset, seed 7, 10 s at 480x270; from frame 140 on less than 30 % of the machine is in
-/// view). The machine has not gone: `tend track` must keep a box on it (the view it fills)
-/// on those frames, with a score no higher than 0.5 (a guess, not a match), for both
-/// trackers. Before the close-up (`siamese_tracker::close`) the SiamRPN reported Lost on all
-/// 160 of those frames and the correlation tracker kept a confident box (score 1.0) on the
-/// wrong place (IoU 0) on all of them.
-#[test]
-fn a_machine_the_camera_comes_up_to_is_followed_not_lost() {
-    let dir = std::env::temp_dir().join(format!("tend-approach-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let truth = render(&dir, "approach", 7, 10);
+/// Both trackers from the target's box in frame `from` of the recording `render` wrote to
+/// `dir`: on the frames after it with less than 30 % of the machine in view (at least 100),
+/// each must keep a box on the machine (IoU > 0.5) on 90 % of them, with a score no higher than
+/// 0.5 (a guess, not a match).
+fn assert_followed_close_up(dir: &Path, truth: &[Vec<Seen>], from: usize) {
+    let truth = &truth[from..];
+    let run = dir.join(format!("from-{from}"));
+    std::fs::create_dir_all(run.join("frames")).unwrap();
+    let mut names: Vec<PathBuf> = std::fs::read_dir(dir.join("frames"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), from + truth.len(), "one image a frame");
+    for (i, p) in names[from..].iter().enumerate() {
+        std::fs::copy(p, run.join("frames").join(format!("{i:06}.jpg"))).unwrap();
+    }
     let target = |i: usize| truth[i].iter().find(|m| m.target).unwrap();
     let close: Vec<usize> = (0..truth.len())
         .filter(|&i| target(i).bbox.is_some() && target(i).visible < 0.3)
@@ -293,7 +298,7 @@ fn a_machine_the_camera_comes_up_to_is_followed_not_lost() {
     assert!(close.len() >= 100, "the camera comes up to the machine");
     let init = target(0).bbox.unwrap();
     for kind in ["ncc", "siamrpn"] {
-        let rows = track_rows(&dir, kind, init);
+        let rows = track_rows(&run, kind, init);
         assert_eq!(rows.len(), truth.len(), "{kind}");
         let on: Vec<usize> = close
             .iter()
@@ -305,12 +310,33 @@ fn a_machine_the_camera_comes_up_to_is_followed_not_lost() {
             .collect();
         assert!(
             on.len() * 10 >= close.len() * 9,
-            "{kind}: on the machine on {} of {} close frames",
+            "{kind} from frame {from}: on the machine on {} of {} close frames",
             on.len(),
             close.len()
         );
         let sure: Vec<usize> = on.iter().copied().filter(|&i| rows[i][4] > 0.5).collect();
         assert!(sure.is_empty(), "{kind}: a confident score at {sure:?}");
     }
+}
+
+/// The camera comes up to the machine until it fills the view (`tend sim record`'s approach
+/// preset, seed 7, 10 s at 480x270; from frame 140 on less than 30 % of the machine is in
+/// view). The machine has not gone: `tend track` must keep a box on it (the view it fills)
+/// on those frames, with a score no higher than 0.5, for both trackers
+/// ([`assert_followed_close_up`]). Before the close-up (`siamese_tracker::close`) the SiamRPN
+/// reported Lost on all 160 of those frames and the correlation tracker kept a confident box
+/// (score 1.0) on the wrong place (IoU 0) on all of them.
+///
+/// The same recording set up where the machine is already near (frame 100, 175x177 px): the
+/// camera is at it before it has grown to twice that size. With the close-up starting only at
+/// twice the set-up size and the SiamRPN's box held to the frame's size, the SiamRPN reported
+/// Lost on all 160 close frames from there.
+#[test]
+fn a_machine_the_camera_comes_up_to_is_followed_not_lost() {
+    let dir = std::env::temp_dir().join(format!("tend-approach-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let truth = render(&dir, "approach", 7, 10);
+    assert_followed_close_up(&dir, &truth, 0);
+    assert_followed_close_up(&dir, &truth, 100);
     let _ = std::fs::remove_dir_all(&dir);
 }
