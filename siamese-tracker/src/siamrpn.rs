@@ -596,7 +596,8 @@ impl Tracker for SiamRpnTracker {
                 TrackState::Uncertain
             } else {
                 if self.motion.leaving(self.rect(), fw, fh) {
-                    self.finder.hold_off(self.cfg.exit_hold_off, self.rect());
+                    self.finder
+                        .hold_off(self.cfg.exit_hold_off, self.rect(), frame);
                 }
                 TrackState::Lost
             }
