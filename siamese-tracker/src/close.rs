@@ -41,53 +41,15 @@ pub fn fills_view(r: Rect, set_up: Rect, grown: f32, fw: f32, fh: f32) -> bool {
 pub struct CloseUp {
     /// The target's box (frame pixels; larger than the frame) while active.
     rect: Option<Rect>,
-    /// The view's shifts.
-    view: ViewShift,
-    /// Correlation of the last two views.
-    correlation: f32,
-    /// Frames followed since it began.
-    frames: u32,
-}
-
-/// The whole view's shift between consecutive frames, measured on copies of them `VIEW_W`
-/// wide (normalised correlation up to `MAX_SHIFT` of their pixels each way, refined to a
-/// fraction of a pixel).
-#[derive(Clone, Debug, Default)]
-pub(crate) struct ViewShift {
     /// The last view: `vw × vh`, frame pixels per view pixel `scale`.
     view: Vec<f32>,
     vw: usize,
     vh: usize,
     scale: f32,
-}
-
-impl ViewShift {
-    /// Starts from `frame`.
-    pub(crate) fn new(frame: &Gray) -> Self {
-        let (view, vw, vh, scale) = view_of(frame);
-        ViewShift {
-            view,
-            vw,
-            vh,
-            scale,
-        }
-    }
-
-    /// The shift of the view from the last frame to `frame`, in frame pixels, and the
-    /// correlation of the shifted views; `None` when the view changed beyond a shift
-    /// (correlation below `MIN_VIEW_CORRELATION`, or a frame of another size). `frame` is the
-    /// last frame afterwards.
-    pub(crate) fn step(&mut self, frame: &Gray) -> Option<(f32, f32, f32)> {
-        let (view, vw, vh, scale) = view_of(frame);
-        let shift = if !self.view.is_empty() && (vw, vh) == (self.vw, self.vh) {
-            best_shift(&self.view, &view, vw, vh)
-        } else {
-            None
-        };
-        (self.view, self.vw, self.vh, self.scale) = (view, vw, vh, scale);
-        let (dx, dy, c) = shift.filter(|s| s.2 >= MIN_VIEW_CORRELATION)?;
-        Some((dx * self.scale, dy * self.scale, c))
-    }
+    /// Correlation of the last two views.
+    correlation: f32,
+    /// Frames followed since it began.
+    frames: u32,
 }
 
 impl CloseUp {
@@ -105,7 +67,7 @@ impl CloseUp {
             r.w * k,
             r.h * k,
         ));
-        self.view = ViewShift::new(frame);
+        (self.view, self.vw, self.vh, self.scale) = view_of(frame);
         self.correlation = 1.0;
         self.frames = 0;
     }
@@ -125,7 +87,7 @@ impl CloseUp {
     /// Ends it.
     pub fn end(&mut self) {
         self.rect = None;
-        self.view = ViewShift::default();
+        self.view.clear();
     }
 
     /// Whether the view is being followed.
@@ -149,11 +111,17 @@ impl CloseUp {
     /// quarter of the frame).
     pub fn follow(&mut self, frame: &Gray) -> Option<Rect> {
         let r = self.rect?;
-        let Some((dx, dy, c)) = self.view.step(frame) else {
+        let (view, vw, vh, scale) = view_of(frame);
+        let shift = if (vw, vh) == (self.vw, self.vh) {
+            best_shift(&self.view, &view, vw, vh)
+        } else {
+            None
+        };
+        let Some((dx, dy, c)) = shift.filter(|s| s.2 >= MIN_VIEW_CORRELATION) else {
             self.end();
             return None;
         };
-        let moved = Rect::new(r.x + dx, r.y + dy, r.w, r.h);
+        let moved = Rect::new(r.x + dx * scale, r.y + dy * scale, r.w, r.h);
         let (fw, fh) = (frame.width as f32, frame.height as f32);
         let ix = (moved.x + moved.w).min(fw) - moved.x.max(0.0);
         let iy = (moved.y + moved.h).min(fh) - moved.y.max(0.0);
@@ -162,7 +130,7 @@ impl CloseUp {
             return None;
         }
         self.rect = Some(moved);
-        self.correlation = c;
+        (self.view, self.scale, self.correlation) = (view, scale, c);
         self.frames += 1;
         Some(moved.clamped(fw, fh))
     }

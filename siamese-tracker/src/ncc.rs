@@ -8,7 +8,7 @@
 //! frames of one machine; it is not invariant to large rotations or out-of-plane turns, which
 //! the slow template update follows when they are gradual.
 
-use crate::close::{CloseUp, ViewShift, recheck};
+use crate::close::{CloseUp, recheck};
 use crate::{Gray, Motion, Rect, Track, TrackState, Tracker};
 
 /// Settings of the correlation tracker.
@@ -47,12 +47,6 @@ pub struct NccConfig {
     /// Re-detections refused after the target is lost while leaving the view through an edge
     /// (one a frame): what they find meanwhile is a look-alike, learnt as such.
     pub exit_hold_off: u32,
-    /// Re-detections after such a loss during which the place the target left moves with the
-    /// whole view (its shift measured as [`crate::close`] does), and while that place is out
-    /// of view every place found is refused as a look-alike unless it matches the target
-    /// strongly: a machine stays where it is, so while the camera turns on it cannot be in
-    /// view. Ends sooner when the view changes beyond a shift. 0 turns this off.
-    pub exit_follow: u32,
     /// Frames a look-alike learnt while tracking is remembered.
     pub learnt_frames: u32,
     /// A re-detection looks for boxes at least this share of the set-up width: small patches
@@ -85,7 +79,6 @@ impl Default for NccConfig {
             look_alike_margin: 0.05,
             jump_gate: 0.6,
             exit_hold_off: 5,
-            exit_follow: 60,
             learnt_frames: 150,
             redetect_min_scale: 0.25,
             close_up_growth: 1.5,
@@ -129,27 +122,14 @@ pub struct NccTracker {
     frame: u64,
     /// Whether the last call was `update` or `tick`.
     updated: bool,
-    /// Re-detections still to refuse after the target left the view, and where it left
-    /// (moved with the view since).
+    /// Re-detections still to refuse after the target left the view, and where it left.
     hold_off: u32,
     exit: Rect,
-    /// The view's shifts while `exit` follows it, and frames it may still follow.
-    exit_view: Option<ViewShift>,
-    exit_follow: u32,
     /// The box given to `init`.
     set_up: Rect,
     /// The view followed while the target fills it.
     close: CloseUp,
 }
-
-/// Share of the place the target left, moved with the view, that may be in view for it to
-/// count as out of view: the target cannot be seen then, and whatever is found is a look-alike.
-const EXIT_OUT_OF_VIEW: f32 = 0.2;
-
-/// Correlation with the target at which a place is taken even while the place the target
-/// left is out of view: the track may have been on something else when it left, and a
-/// look-alike rarely matches this well.
-const EXIT_STRONG_MATCH: f32 = 0.85;
 
 /// Look-alikes learnt while tracking, at most.
 pub const LEARNT_MAX: usize = 8;
@@ -178,8 +158,6 @@ impl NccTracker {
             updated: false,
             hold_off: 0,
             exit: Rect::new(0.0, 0.0, 1.0, 1.0),
-            exit_view: None,
-            exit_follow: 0,
             set_up: Rect::new(0.0, 0.0, 1.0, 1.0),
             close: CloseUp::default(),
         }
@@ -211,43 +189,10 @@ impl NccTracker {
 
     /// For the next `frames` re-detections (one a frame), refuses places that neither overlap
     /// `exit` nor lie within half its size of it, and learns them as look-alikes: the target
-    /// just left the view of `frame` at `exit` and cannot be back elsewhere at once. For up to
-    /// [`NccConfig::exit_follow`] re-detections, while the view's shift can be measured from
-    /// one to the next, `exit` moves with the view, and while it is out of view (less than a
-    /// fifth of it inside the frame) places are refused the same way unless their correlation
-    /// with the target is at least 0.85.
-    pub fn hold_off(&mut self, frames: u32, exit: Rect, frame: &Gray) {
+    /// just left the view at `exit` and cannot be back elsewhere at once.
+    pub fn hold_off(&mut self, frames: u32, exit: Rect) {
         self.hold_off = frames;
         self.exit = exit;
-        self.exit_follow = self.cfg.exit_follow;
-        self.exit_view = (self.exit_follow > 0).then(|| ViewShift::new(frame));
-    }
-
-    /// Whether this frame's re-detection is held off ([`NccTracker::hold_off`]): one of the
-    /// first `frames`, and whether the place the target left, moved with the view, is out of
-    /// view.
-    fn holding(&mut self, frame: &Gray) -> (bool, bool) {
-        let counted = self.hold_off > 0;
-        self.hold_off = self.hold_off.saturating_sub(1);
-        let shift = match self.exit_view.as_mut() {
-            Some(v) if self.exit_follow > 0 => v.step(frame),
-            _ => None,
-        };
-        let out_of_view = match shift {
-            Some((dx, dy, _)) => {
-                self.exit_follow -= 1;
-                let e = self.exit;
-                self.exit = Rect::new(e.x + dx, e.y + dy, e.w, e.h);
-                self.exit
-                    .visible_share(frame.width as f32, frame.height as f32)
-                    < EXIT_OUT_OF_VIEW
-            }
-            None => {
-                self.exit_view = None;
-                false
-            }
-        };
-        (counted, out_of_view)
     }
 
     /// How many look-alikes are known (set up and learnt).
@@ -410,7 +355,7 @@ impl NccTracker {
         }
         self.state = TrackState::Lost;
         if was != TrackState::Lost && self.motion.leaving(self.rect, fw, fh) {
-            self.hold_off(self.cfg.exit_hold_off, self.rect, frame);
+            self.hold_off(self.cfg.exit_hold_off, self.rect);
         }
     }
 
@@ -463,7 +408,6 @@ impl Tracker for NccTracker {
         self.motion.reset(rect);
         self.learnt.clear();
         self.hold_off = 0;
-        self.exit_view = None;
         self.set_up = rect;
         self.close.end();
     }
@@ -590,7 +534,8 @@ impl Tracker for NccTracker {
             self.tick();
         }
         self.updated = false;
-        let (counted, out_of_view) = self.holding(frame);
+        let holding = self.hold_off > 0;
+        self.hold_off = self.hold_off.saturating_sub(1);
         let fw = frame.width as f32;
         let fh = frame.height as f32;
         // Coarse pass: the first template at half its size (at least 20 pixels on its long
@@ -649,9 +594,9 @@ impl Tracker for NccTracker {
         if c < self.cfg.redetect_threshold {
             return None;
         }
-        if counted || (out_of_view && c < EXIT_STRONG_MATCH) {
-            // The target has just left the view: what looks like it away from where it left
-            // (moved with the view) is something else.
+        if holding {
+            // The target has just left the view: what looks like it away from there is
+            // something else.
             let ((bx, by), (ex, ey)) = (b.centre(), self.exit.centre());
             let size = (self.exit.w * self.exit.h).max(1.0).sqrt();
             let away = (bx - ex).hypot(by - ey) > 0.5 * size && b.iou(&self.exit) < 0.1;
@@ -667,8 +612,6 @@ impl Tracker for NccTracker {
         self.rect = b;
         self.motion.reset(b);
         self.close.end();
-        self.hold_off = 0;
-        self.exit_view = None;
         self.score = c;
         self.likeness = c;
         self.state = TrackState::Tracking;
@@ -941,91 +884,6 @@ mod tests {
             height: h as u32,
             data,
         }
-    }
-
-    /// A 400x200 view at `ox` of a wide scene: a slowly varying wall (so the view's shift
-    /// can be measured) and machines of one make at the world places `xs` (y 80), each with
-    /// a second window or not (correlation 0.77 between the two kinds).
-    fn panned(ox: f32, xs: &[(f32, bool)]) -> Gray {
-        let (w, h) = (400usize, 200usize);
-        let mut data = vec![0f32; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let wx = x as f32 + ox;
-                let yy = y as f32;
-                let mut v = 0.4
-                    + 0.15 * (wx * 0.031).sin() * (yy * 0.045).cos()
-                    + 0.08 * (wx * 0.013 + yy * 0.02).sin();
-                for &(mx, second) in xs {
-                    let (u, v2) = (wx - mx, yy - 80.0);
-                    if (0.0..64.0).contains(&u) && (0.0..48.0).contains(&v2) {
-                        let window = (8.0..30.0).contains(&u) && (8.0..30.0).contains(&v2)
-                            || second && (40.0..56.0).contains(&u) && (8.0..24.0).contains(&v2);
-                        v = if window {
-                            0.1
-                        } else {
-                            0.8 + 0.1 * ((u * 0.5).sin() * (v2 * 0.3).cos())
-                        };
-                    }
-                }
-                data[y * w + x] = v;
-            }
-        }
-        Gray {
-            width: w as u32,
-            height: h as u32,
-            data,
-        }
-    }
-
-    /// The camera pans away from the machine (16 px a frame), across another of the same
-    /// make, and back. Once the machine has left through the left edge, the one coming in
-    /// from the right cannot be it: the tracker stays Lost while only that one is in view,
-    /// and finds the machine again when the view brings it back. With the place it left not
-    /// moving with the view (`exit_follow` 0) the tracker takes the other machine once the
-    /// 5-frame hold-off is over.
-    #[test]
-    fn a_machine_that_left_the_view_is_not_taken_for_a_look_alike_the_camera_turns_to() {
-        let run = |exit_follow: u32| {
-            let xs = [(60.0, false), (640.0, true)];
-            let mut t = NccTracker::new(NccConfig {
-                exit_follow,
-                ..NccConfig::default()
-            });
-            t.init(&panned(0.0, &xs), Rect::new(60.0, 80.0, 64.0, 48.0));
-            let mut boxes = Vec::new();
-            for i in 1..=62 {
-                let ox = if i <= 30 { 16 * i } else { 480 - 16 * (i - 30) } as f32;
-                let frame = panned(ox.max(0.0), &xs);
-                let mut tr = t.update(&frame);
-                if tr.state == TrackState::Lost {
-                    tr = t.redetect(&frame).unwrap_or(tr);
-                }
-                let lost = tr.state == TrackState::Lost;
-                boxes.push((i, ox.max(0.0), (!lost).then_some(tr.rect)));
-            }
-            boxes
-        };
-        let on = |r: Option<Rect>, world_x: f32, ox: f32| {
-            r.is_some_and(|r| r.iou(&Rect::new(world_x - ox, 80.0, 64.0, 48.0)) > 0.5)
-        };
-        let followed = run(NccConfig::default().exit_follow);
-        // Frames 20 to 40: only the other machine is in view, whole.
-        for &(i, ox, r) in &followed[19..40] {
-            assert!(r.is_none(), "frame {i} (view at {ox}): a box at {r:?}");
-        }
-        assert!(
-            followed[58..].iter().any(|&(_, ox, r)| on(r, 60.0, ox)),
-            "not found again: {:?}",
-            &followed[56..]
-        );
-        let unfollowed = run(0);
-        assert!(
-            unfollowed[19..40]
-                .iter()
-                .any(|&(_, ox, r)| on(r, 640.0, ox)),
-            "without the exit following the other machine should be taken: {unfollowed:?}"
-        );
     }
 
     /// A copy of the target a fifth of its set-up size is not the target: a re-detection

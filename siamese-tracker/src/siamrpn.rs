@@ -596,8 +596,7 @@ impl Tracker for SiamRpnTracker {
                 TrackState::Uncertain
             } else {
                 if self.motion.leaving(self.rect(), fw, fh) {
-                    self.finder
-                        .hold_off(self.cfg.exit_hold_off, self.rect(), frame);
+                    self.finder.hold_off(self.cfg.exit_hold_off, self.rect());
                 }
                 TrackState::Lost
             }
