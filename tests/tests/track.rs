@@ -280,16 +280,23 @@ fn a_machine_that_leaves_is_lost_not_swapped_for_a_look_alike_and_found_again() 
 /// 0.5 (a guess, not a match).
 fn assert_followed_close_up(dir: &Path, truth: &[Vec<Seen>], from: usize) {
     let truth = &truth[from..];
-    let run = dir.join(format!("from-{from}"));
-    std::fs::create_dir_all(run.join("frames")).unwrap();
-    let mut names: Vec<PathBuf> = std::fs::read_dir(dir.join("frames"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    names.sort();
-    assert_eq!(names.len(), from + truth.len(), "one image a frame");
-    for (i, p) in names[from..].iter().enumerate() {
-        std::fs::copy(p, run.join("frames").join(format!("{i:06}.jpg"))).unwrap();
+    // From a later frame: a copy of the frames from there on (from the first: the recording).
+    let run = if from == 0 {
+        dir.to_path_buf()
+    } else {
+        dir.join(format!("from-{from}"))
+    };
+    if from > 0 {
+        std::fs::create_dir_all(run.join("frames")).unwrap();
+        let mut names: Vec<PathBuf> = std::fs::read_dir(dir.join("frames"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        names.sort();
+        assert_eq!(names.len(), from + truth.len(), "one image a frame");
+        for (i, p) in names[from..].iter().enumerate() {
+            std::fs::copy(p, run.join("frames").join(format!("{i:06}.jpg"))).unwrap();
+        }
     }
     let target = |i: usize| truth[i].iter().find(|m| m.target).unwrap();
     let close: Vec<usize> = (0..truth.len())
