@@ -376,7 +376,11 @@ impl Recognizer {
             .collect();
         let t = Tensor::from_slice(&[1, 1, INPUT_HEIGHT as usize, line.width as usize], &x)
             .map_err(|e| model_err("input", e))?;
-        let out = plan.run([t]).map_err(|e| model_err("run", e))?;
+        let out = plan.run([t]);
+        // tract's kernels leave the vector registers' upper halves dirty; the decoding after
+        // this is SSE code, which would pay for that state.
+        vector_state::clear_upper_vector_state();
+        let out = out.map_err(|e| model_err("run", e))?;
         let first = out.first().ok_or_else(|| model_err("run", "no output"))?;
         let probs = first
             .as_slice::<f32>()

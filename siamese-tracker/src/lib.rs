@@ -257,12 +257,12 @@ impl Gray {
         let ky = (sy.ceil() as usize).clamp(1, 4);
         let mut out = vec![0f32; w * h];
         let (fw, fh) = (self.width as usize, self.height as usize);
-        if fw == 0 || fh == 0 {
+        if fw == 0 || fh == 0 || w == 0 || h == 0 {
             return out;
         }
         let norm = 1.0 / (kx * ky) as f32;
         // The bilinear taps of every sample column and row, computed once (the same arithmetic
-        // as `at`, so the result is the same to the bit).
+        // as `at`; the sums are taken in another order, so the result is `at`'s to rounding).
         let taps = |start: f32, step: f32, k: usize, n: usize, size: usize| {
             let mut t = Vec::with_capacity(n * k);
             for o in 0..n {
@@ -277,20 +277,33 @@ impl Gray {
         };
         let xs = taps(r.x, sx, kx, w, fw);
         let ys = taps(r.y, sy, ky, h, fh);
+        // Separable: first the horizontal taps of every frame row the vertical taps reach (a
+        // band of rows, since the taps run down the frame in order), then the vertical taps
+        // over those row sums, which run along whole rows.
+        let (top, bottom) = ys
+            .iter()
+            .fold((fh - 1, 0), |(t, b), &(y0, y1, _)| (t.min(y0), b.max(y1)));
         let d = &self.data;
-        for oy in 0..h {
-            let row_taps = &ys[oy * ky..(oy + 1) * ky];
-            for ox in 0..w {
-                let mut acc = 0f32;
-                for &(y0, y1, fy) in row_taps {
-                    let (r0, r1) = (&d[y0 * fw..(y0 + 1) * fw], &d[y1 * fw..(y1 + 1) * fw]);
-                    for &(x0, x1, fx) in &xs[ox * kx..(ox + 1) * kx] {
-                        let a = r0[x0] * (1.0 - fx) + r0[x1] * fx;
-                        let b = r1[x0] * (1.0 - fx) + r1[x1] * fx;
-                        acc += a * (1.0 - fy) + b * fy;
-                    }
+        let mut band = vec![0f32; (bottom + 1 - top) * w];
+        for (y, sums) in (top..=bottom).zip(band.chunks_exact_mut(w)) {
+            let row = &d[y * fw..(y + 1) * fw];
+            for (s, col_taps) in sums.iter_mut().zip(xs.chunks_exact(kx)) {
+                *s = col_taps
+                    .iter()
+                    .map(|&(x0, x1, fx)| row[x0] * (1.0 - fx) + row[x1] * fx)
+                    .sum();
+            }
+        }
+        for (o, row_taps) in out.chunks_exact_mut(w).zip(ys.chunks_exact(ky)) {
+            for &(y0, y1, fy) in row_taps {
+                let a = &band[(y0 - top) * w..(y0 - top + 1) * w];
+                let b = &band[(y1 - top) * w..(y1 - top + 1) * w];
+                for ((o, &a), &b) in o.iter_mut().zip(a).zip(b) {
+                    *o += a * (1.0 - fy) + b * fy;
                 }
-                out[oy * w + ox] = acc * norm;
+            }
+            for o in o.iter_mut() {
+                *o *= norm;
             }
         }
         out
@@ -331,10 +344,10 @@ mod tests {
         assert!(!m.leaving(at_edge, 320.0, 240.0));
     }
 
-    /// `resample` with its tap tables gives exactly what sampling `at` point by point gives,
-    /// when shrinking, enlarging and reaching past the border.
+    /// `resample`, separable with its tap tables, gives what sampling `at` point by point
+    /// gives (to float rounding), when shrinking, enlarging and reaching past the border.
     #[test]
-    fn resample_matches_point_sampling_to_the_bit() {
+    fn resample_matches_point_sampling() {
         let (w, h) = (37u32, 23u32);
         let data: Vec<f32> = (0..w * h)
             .map(|i| ((i * 7919) % 251) as f32 / 250.0)
@@ -366,10 +379,10 @@ mod tests {
                         }
                     }
                     let slow = acc * (1.0 / (kx * ky) as f32);
-                    assert_eq!(
-                        fast[oy * ow + ox].to_bits(),
-                        slow.to_bits(),
-                        "{r:?} {ox},{oy}"
+                    let got = fast[oy * ow + ox];
+                    assert!(
+                        (got - slow).abs() <= 1e-6,
+                        "{r:?} {ox},{oy}: {got} against {slow}"
                     );
                 }
             }

@@ -175,7 +175,9 @@ impl SiamRpnModel {
     pub fn template_features(&self, crop: &[f32]) -> Result<Tensor, ModelError> {
         let s = self.card.exemplar_size;
         let t = Tensor::from_slice(&[1, 1, s, s], crop).map_err(|e| err("template input", e))?;
-        let mut out = self.template.run([t]).map_err(|e| err("template run", e))?;
+        let out = self.template.run([t]);
+        vector_state::clear_upper_vector_state();
+        let mut out = out.map_err(|e| err("template run", e))?;
         if out.is_empty() {
             return Err(err("template run", "no output"));
         }
@@ -192,10 +194,11 @@ impl SiamRpnModel {
             return Err(err("search run", "no output"));
         }
         let xf = xf.remove(0);
-        let mut out = self
-            .head
-            .run([zf.clone(), xf.clone()])
-            .map_err(|e| err("head run", e))?;
+        let out = self.head.run([zf.clone(), xf.clone()]);
+        // tract's kernels leave the vector registers' upper halves dirty; what follows (the
+        // anchor scoring, then the next frame's crop) is SSE code, which would pay for that.
+        vector_state::clear_upper_vector_state();
+        let mut out = out.map_err(|e| err("head run", e))?;
         if out.len() != 2 {
             return Err(err("head run", format!("{} outputs, not 2", out.len())));
         }
@@ -293,8 +296,16 @@ fn cosine_window(n: usize, k: usize) -> Vec<f32> {
 }
 
 /// The square window of side `side` centred on `(cx, cy)`, resampled to `out × out`; what lies
-/// outside the frame is the frame's mean (pysot pads with the mean colour).
-fn crop(frame: &Gray, cx: f32, cy: f32, side: f32, out: usize, mean: f32) -> Vec<f32> {
+/// outside the frame is the frame's mean (pysot pads with the mean colour), which `mean` gives
+/// when it is needed.
+fn crop(
+    frame: &Gray,
+    cx: f32,
+    cy: f32,
+    side: f32,
+    out: usize,
+    mean: impl FnOnce() -> f32,
+) -> Vec<f32> {
     let side = side.round().max(1.0);
     let x0 = (cx - (side + 1.0) / 2.0 + 0.5).floor();
     let y0 = (cy - (side + 1.0) / 2.0 + 0.5).floor();
@@ -304,6 +315,7 @@ fn crop(frame: &Gray, cx: f32, cy: f32, side: f32, out: usize, mean: f32) -> Vec
     let fh = frame.height as f32;
     let step = side / out as f32;
     if x0 < 0.0 || y0 < 0.0 || x0 + side > fw || y0 + side > fh {
+        let mean = mean();
         for (j, row) in v.chunks_exact_mut(out).enumerate() {
             let y = y0 + (j as f32 + 0.5) * step;
             let outside_y = y < 0.0 || y >= fh;
@@ -396,7 +408,16 @@ fn mean(frame: &Gray) -> f32 {
     if frame.data.is_empty() {
         return 0.5;
     }
-    frame.data.iter().sum::<f32>() / frame.data.len() as f32
+    // Eight running sums, so that the additions do not wait on each other (and vectorise).
+    let mut sums = [0f32; 8];
+    let chunks = frame.data.chunks_exact(8);
+    let rest: f32 = chunks.remainder().iter().sum();
+    for c in chunks {
+        for (s, &v) in sums.iter_mut().zip(c) {
+            *s += v;
+        }
+    }
+    (sums.iter().sum::<f32>() + rest) / frame.data.len() as f32
 }
 
 impl SiamRpnTracker {
@@ -468,13 +489,15 @@ impl SiamRpnTracker {
 
     /// One search around the current box: the new box and its raw score, pysot's way. `None`
     /// when the model fails (reported as a lost frame by the caller).
-    fn step(&self, frame: &Gray, frame_mean: f32) -> Option<(f32, f32, f32, f32, f32)> {
+    fn step(&self, frame: &Gray) -> Option<(f32, f32, f32, f32, f32)> {
         let zf = self.zf.as_ref()?;
         let card = &self.model.card;
         let s_z = self.s_z();
         let scale_z = card.exemplar_size as f32 / s_z;
         let s_x = s_z * card.instance_size as f32 / card.exemplar_size as f32;
-        let x = crop(frame, self.cx, self.cy, s_x, card.instance_size, frame_mean);
+        let x = crop(frame, self.cx, self.cy, s_x, card.instance_size, || {
+            mean(frame)
+        });
         let (scores, boxes) = self.model.score(zf, &x).ok()?;
         let sz = |w: f32, h: f32| {
             let pad = (w + h) * 0.5;
@@ -528,7 +551,9 @@ impl Tracker for SiamRpnTracker {
         self.w = rect.w.max(2.0);
         self.h = rect.h.max(2.0);
         let card = &self.model.card;
-        let z = crop(frame, cx, cy, self.s_z(), card.exemplar_size, mean(frame));
+        let z = crop(frame, cx, cy, self.s_z(), card.exemplar_size, || {
+            mean(frame)
+        });
         self.zf = self.model.template_features(&z).ok();
         self.finder.init(frame, rect);
         self.motion.reset(rect);
@@ -555,8 +580,7 @@ impl Tracker for SiamRpnTracker {
         if self.close.active() {
             return self.follow_view(frame);
         }
-        let fm = mean(frame);
-        let Some((cx, cy, w, h, score)) = self.step(frame, fm) else {
+        let Some((cx, cy, w, h, score)) = self.step(frame) else {
             self.state = TrackState::Lost;
             return Track {
                 rect: self.rect(),
@@ -620,8 +644,7 @@ impl Tracker for SiamRpnTracker {
         let saved = (self.cx, self.cy, self.w, self.h);
         let (cx, cy) = proposal.rect.centre();
         (self.cx, self.cy, self.w, self.h) = (cx, cy, proposal.rect.w, proposal.rect.h);
-        let fm = mean(frame);
-        match self.step(frame, fm) {
+        match self.step(frame) {
             Some((cx, cy, w, h, score)) if score >= self.cfg.redetect_threshold => {
                 (self.cx, self.cy, self.w, self.h, self.score) = (cx, cy, w, h, score);
                 self.motion.reset(self.rect());
@@ -708,7 +731,7 @@ mod tests {
             height: 30,
             data: vec![0.8; 1200],
         };
-        let v = crop(&g, 0.0, 0.0, 40.0, 20, 0.25);
+        let v = crop(&g, 0.0, 0.0, 40.0, 20, || 0.25);
         // The top-left quarter lies outside the frame, the bottom-right inside.
         assert_eq!(v[0], 0.25);
         assert!((v[19 * 20 + 19] - 0.8).abs() < 1e-6);
