@@ -784,6 +784,29 @@ fn scan_ncc(
     }
 }
 
+/// A place of a correlation map, ordered by its correlation, then the earlier place first.
+struct Place(f32, usize);
+
+impl PartialEq for Place {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == std::cmp::Ordering::Equal
+    }
+}
+
+impl Eq for Place {}
+
+impl PartialOrd for Place {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+impl Ord for Place {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0).then(o.1.cmp(&self.1))
+    }
+}
+
 /// The best `k` local maxima of the correlation, each at least half a template from the
 /// better ones: (correlation, x, y).
 fn top_ncc(
@@ -799,11 +822,17 @@ fn top_ncc(
         return Vec::new();
     };
     let mw = iw - tw + 1;
-    let mut order: Vec<usize> = (0..map.len()).filter(|&i| map[i].is_finite()).collect();
-    order.sort_by(|&a, &b| map[b].total_cmp(&map[a]));
+    // Places in falling correlation (the earlier place first on a tie), taken from a heap: only
+    // as many come off it as it takes to find `k` apart, not the whole map sorted.
+    let mut order: std::collections::BinaryHeap<Place> = map
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .map(|(i, &v)| Place(v, i))
+        .collect();
     let (sx, sy) = (tw / 2, th / 2);
     let mut out: Vec<(f32, usize, usize)> = Vec::new();
-    for i in order {
+    while let Some(Place(_, i)) = order.pop() {
         let (x, y) = (i % mw, i / mw);
         if out
             .iter()
@@ -821,6 +850,20 @@ fn top_ncc(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The heap gives the places of a correlation map as sorting it would: highest first, the
+    /// earlier place first on a tie.
+    #[test]
+    fn places_come_off_the_heap_in_falling_correlation_earlier_first_on_a_tie() {
+        let map = [0.2, 0.9, -0.5, 0.9, 0.4, 0.9, 0.1];
+        let mut heap: std::collections::BinaryHeap<Place> =
+            map.iter().enumerate().map(|(i, &v)| Place(v, i)).collect();
+        let mut order = Vec::new();
+        while let Some(Place(_, i)) = heap.pop() {
+            order.push(i);
+        }
+        assert_eq!(order, vec![1, 3, 5, 4, 0, 6, 2]);
+    }
 
     /// A textured frame with a distinctive patch at (px, py).
     fn scene(w: usize, h: usize, px: f32, py: f32, size: f32, gain: f32) -> Gray {
