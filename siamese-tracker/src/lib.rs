@@ -262,7 +262,7 @@ impl Gray {
         }
         let norm = 1.0 / (kx * ky) as f32;
         // The bilinear taps of every sample column and row, computed once (the same arithmetic
-        // as `at`; the sums are taken in another order, so the result is `at`'s to rounding).
+        // as `at`, and added in the same order, so the result is the same to the bit).
         let taps = |start: f32, step: f32, k: usize, n: usize, size: usize| {
             let mut t = Vec::with_capacity(n * k);
             for o in 0..n {
@@ -277,29 +277,33 @@ impl Gray {
         };
         let xs = taps(r.x, sx, kx, w, fw);
         let ys = taps(r.y, sy, ky, h, fh);
-        // Separable: first the horizontal taps of every frame row the vertical taps reach (a
-        // band of rows, since the taps run down the frame in order), then the vertical taps
-        // over those row sums, which run along whole rows.
+        // In two passes: first the horizontal bilinear taps of every frame row the vertical
+        // taps reach (a band of rows, since the taps run down the frame in order), kept tap by
+        // tap; then, for each output row, the vertical taps over them, added in `at`'s order
+        // (row tap, then column tap) along whole rows, which vectorises.
         let (top, bottom) = ys
             .iter()
             .fold((fh - 1, 0), |(t, b), &(y0, y1, _)| (t.min(y0), b.max(y1)));
         let d = &self.data;
-        let mut band = vec![0f32; (bottom + 1 - top) * w];
-        for (y, sums) in (top..=bottom).zip(band.chunks_exact_mut(w)) {
+        // band[(row - top) * kx + i][ox]: the i-th horizontal tap of output column ox.
+        let mut band = vec![0f32; (bottom + 1 - top) * kx * w];
+        for (y, taps_of_row) in (top..=bottom).zip(band.chunks_exact_mut(kx * w)) {
             let row = &d[y * fw..(y + 1) * fw];
-            for (s, col_taps) in sums.iter_mut().zip(xs.chunks_exact(kx)) {
-                *s = col_taps
-                    .iter()
-                    .map(|&(x0, x1, fx)| row[x0] * (1.0 - fx) + row[x1] * fx)
-                    .sum();
+            for (i, lane) in taps_of_row.chunks_exact_mut(w).enumerate() {
+                for (v, col_taps) in lane.iter_mut().zip(xs.chunks_exact(kx)) {
+                    let (x0, x1, fx) = col_taps[i];
+                    *v = row[x0] * (1.0 - fx) + row[x1] * fx;
+                }
             }
         }
+        let lane =
+            |y: usize, i: usize| &band[((y - top) * kx + i) * w..((y - top) * kx + i + 1) * w];
         for (o, row_taps) in out.chunks_exact_mut(w).zip(ys.chunks_exact(ky)) {
             for &(y0, y1, fy) in row_taps {
-                let a = &band[(y0 - top) * w..(y0 - top + 1) * w];
-                let b = &band[(y1 - top) * w..(y1 - top + 1) * w];
-                for ((o, &a), &b) in o.iter_mut().zip(a).zip(b) {
-                    *o += a * (1.0 - fy) + b * fy;
+                for i in 0..kx {
+                    for ((o, &a), &b) in o.iter_mut().zip(lane(y0, i)).zip(lane(y1, i)) {
+                        *o += a * (1.0 - fy) + b * fy;
+                    }
                 }
             }
             for o in o.iter_mut() {
@@ -344,10 +348,10 @@ mod tests {
         assert!(!m.leaving(at_edge, 320.0, 240.0));
     }
 
-    /// `resample`, separable with its tap tables, gives what sampling `at` point by point
-    /// gives (to float rounding), when shrinking, enlarging and reaching past the border.
+    /// `resample` with its tap tables, in two passes, gives exactly what sampling `at` point by
+    /// point gives, when shrinking, enlarging and reaching past the border.
     #[test]
-    fn resample_matches_point_sampling() {
+    fn resample_matches_point_sampling_to_the_bit() {
         let (w, h) = (37u32, 23u32);
         let data: Vec<f32> = (0..w * h)
             .map(|i| ((i * 7919) % 251) as f32 / 250.0)
@@ -379,10 +383,10 @@ mod tests {
                         }
                     }
                     let slow = acc * (1.0 / (kx * ky) as f32);
-                    let got = fast[oy * ow + ox];
-                    assert!(
-                        (got - slow).abs() <= 1e-6,
-                        "{r:?} {ox},{oy}: {got} against {slow}"
+                    assert_eq!(
+                        fast[oy * ow + ox].to_bits(),
+                        slow.to_bits(),
+                        "{r:?} {ox},{oy}"
                     );
                 }
             }

@@ -408,16 +408,7 @@ fn mean(frame: &Gray) -> f32 {
     if frame.data.is_empty() {
         return 0.5;
     }
-    // Eight running sums, so that the additions do not wait on each other (and vectorise).
-    let mut sums = [0f32; 8];
-    let chunks = frame.data.chunks_exact(8);
-    let rest: f32 = chunks.remainder().iter().sum();
-    for c in chunks {
-        for (s, &v) in sums.iter_mut().zip(c) {
-            *s += v;
-        }
-    }
-    (sums.iter().sum::<f32>() + rest) / frame.data.len() as f32
+    frame.data.iter().sum::<f32>() / frame.data.len() as f32
 }
 
 impl SiamRpnTracker {
