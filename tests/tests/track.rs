@@ -284,9 +284,7 @@ fn assert_followed_close_up(dir: &Path, truth: &[Vec<Seen>], from: usize) {
     let run = if from == 0 {
         dir.to_path_buf()
     } else {
-        dir.join(format!("from-{from}"))
-    };
-    if from > 0 {
+        let run = dir.join(format!("from-{from}"));
         std::fs::create_dir_all(run.join("frames")).unwrap();
         let mut names: Vec<PathBuf> = std::fs::read_dir(dir.join("frames"))
             .unwrap()
@@ -297,7 +295,8 @@ fn assert_followed_close_up(dir: &Path, truth: &[Vec<Seen>], from: usize) {
         for (i, p) in names[from..].iter().enumerate() {
             std::fs::copy(p, run.join("frames").join(format!("{i:06}.jpg"))).unwrap();
         }
-    }
+        run
+    };
     let target = |i: usize| truth[i].iter().find(|m| m.target).unwrap();
     let close: Vec<usize> = (0..truth.len())
         .filter(|&i| target(i).bbox.is_some() && target(i).visible < 0.3)
