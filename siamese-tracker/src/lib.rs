@@ -278,16 +278,28 @@ impl Gray {
         let xs = taps(r.x, sx, kx, w, fw);
         let ys = taps(r.y, sy, ky, h, fh);
         // In two passes: first the horizontal bilinear taps of every frame row the vertical
-        // taps reach (a band of rows, since the taps run down the frame in order), kept tap by
-        // tap; then, for each output row, the vertical taps over them, added in `at`'s order
-        // (row tap, then column tap) along whole rows, which vectorises.
+        // taps reach, kept tap by tap; then, for each output row, the vertical taps over them,
+        // added in `at`'s order (row tap, then column tap) along whole rows, which vectorises.
+        // A window shrunk many times reaches only some of the rows it spans (at most 2 × ky
+        // per output row), so only those get the first pass.
         let (top, bottom) = ys
             .iter()
             .fold((fh - 1, 0), |(t, b), &(y0, y1, _)| (t.min(y0), b.max(y1)));
+        let mut reached = vec![false; bottom + 1 - top];
+        for &(y0, y1, _) in &ys {
+            reached[y0 - top] = true;
+            reached[y1 - top] = true;
+        }
+        // The rows reached, top down, and slot[row - top]: where a reached row's taps are kept.
+        let rows: Vec<usize> = (top..=bottom).filter(|&y| reached[y - top]).collect();
+        let mut slot = vec![0; bottom + 1 - top];
+        for (k, &y) in rows.iter().enumerate() {
+            slot[y - top] = k;
+        }
         let d = &self.data;
-        // band[(row - top) * kx + i][ox]: the i-th horizontal tap of output column ox.
-        let mut band = vec![0f32; (bottom + 1 - top) * kx * w];
-        for (y, taps_of_row) in (top..=bottom).zip(band.chunks_exact_mut(kx * w)) {
+        // band[slot * kx + i][ox]: the i-th horizontal tap of output column ox.
+        let mut band = vec![0f32; rows.len() * kx * w];
+        for (&y, taps_of_row) in rows.iter().zip(band.chunks_exact_mut(kx * w)) {
             let row = &d[y * fw..(y + 1) * fw];
             for (i, lane) in taps_of_row.chunks_exact_mut(w).enumerate() {
                 for (v, col_taps) in lane.iter_mut().zip(xs.chunks_exact(kx)) {
@@ -296,8 +308,10 @@ impl Gray {
                 }
             }
         }
-        let lane =
-            |y: usize, i: usize| &band[((y - top) * kx + i) * w..((y - top) * kx + i + 1) * w];
+        let lane = |y: usize, i: usize| {
+            let at = slot[y - top] * kx + i;
+            &band[at * w..(at + 1) * w]
+        };
         for (o, row_taps) in out.chunks_exact_mut(w).zip(ys.chunks_exact(ky)) {
             for &(y0, y1, fy) in row_taps {
                 for i in 0..kx {
@@ -366,6 +380,9 @@ mod tests {
             (Rect::new(3.3, 2.1, 10.0, 7.0), 25, 17),
             (Rect::new(-5.0, -4.0, 50.0, 30.0), 13, 8),
             (Rect::new(1.0, 1.0, 30.0, 21.0), 10, 7),
+            // Shrunk so far that the taps skip rows and columns.
+            (Rect::new(0.0, 0.0, 37.0, 23.0), 4, 2),
+            (Rect::new(2.5, -3.0, 36.0, 30.0), 3, 3),
         ] {
             let fast = g.resample(r, ow, oh);
             let sx = r.w / ow as f32;

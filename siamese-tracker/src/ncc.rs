@@ -761,19 +761,35 @@ fn scan_ncc(
         }
     }
     let n = (tw * th) as f64;
+    // The window's variance (sum of squares less the squared sum over n), or None when flat.
+    let variance = |x: usize, y: usize| {
+        let a = y * stride + x;
+        let b = y * stride + x + tw;
+        let c = (y + th) * stride + x;
+        let d = (y + th) * stride + x + tw;
+        let sum = s1[d] - s1[b] - s1[c] + s1[a];
+        let sq = s2[d] - s2[b] - s2[c] + s2[a];
+        let var = sq - sum * sum / n;
+        (var > 1e-6).then_some(var)
+    };
+    // The template has zero mean, so the window's mean drops out of the dot product.
+    let last = iw - tw;
     for y in 0..=ih - th {
-        for x in 0..=iw - tw {
-            let a = y * stride + x;
-            let b = y * stride + x + tw;
-            let c = (y + th) * stride + x;
-            let d = (y + th) * stride + x + tw;
-            let sum = s1[d] - s1[b] - s1[c] + s1[a];
-            let sq = s2[d] - s2[b] - s2[c] + s2[a];
-            let var = sq - sum * sum / n;
-            if var <= 1e-6 {
-                continue;
+        let mut x = 0;
+        // `LANES` neighbouring places at once, each summed exactly as `dot8` sums it.
+        while x + LANES - 1 <= last {
+            let dots = dot8_across(img, iw, x, y, t, tw, th);
+            for (p, &dot) in dots.iter().enumerate() {
+                if let Some(var) = variance(x + p, y) {
+                    visit((dot as f64 / var.sqrt()) as f32, x + p, y);
+                }
             }
-            // The template has zero mean, so the window's mean drops out of the dot product.
+            x += LANES;
+        }
+        for x in x..=last {
+            let Some(var) = variance(x, y) else {
+                continue;
+            };
             let mut dot = 0f32;
             for ty in 0..th {
                 let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
@@ -782,6 +798,65 @@ fn scan_ncc(
             visit((dot as f64 / var.sqrt()) as f32, x, y);
         }
     }
+}
+
+/// How many neighbouring places `dot8_across` correlates at once (four: its 8 × 4 partial sums
+/// fit the sixteen SSE registers; eight spill them and were slower).
+const LANES: usize = 4;
+
+/// The dot products of a `tw × th` template with the windows whose top-left corners are
+/// `(x + p, y)` for p in `0..LANES`, each the same to the bit as `dot8` summed row by row: every
+/// addition of `dot8` (its eight partial sums, their sum, the tail) is done in the same order,
+/// only for neighbouring places side by side, so the compiler can use SIMD across the places.
+/// `dot8` alone ends every row of a 20-pixel template with a serial sum of its eight partial
+/// sums, which is most of the work of re-detection's small templates.
+fn dot8_across(
+    img: &[f32],
+    iw: usize,
+    x: usize,
+    y: usize,
+    t: &[f32],
+    tw: usize,
+    th: usize,
+) -> [f32; LANES] {
+    // The value `Iterator::sum` starts from, which `dot8` adds its sums to.
+    let start: f32 = std::iter::empty::<f32>().sum();
+    let whole = tw - tw % 8;
+    let mut dot = [0f32; LANES];
+    for ty in 0..th {
+        let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw + LANES - 1];
+        let tr = &t[ty * tw..(ty + 1) * tw];
+        // acc[i][p]: the partial sum i of `dot8` for the place p.
+        let mut acc = [[0f32; LANES]; 8];
+        for j in (0..whole).step_by(8) {
+            let (Some(seg), Some(tc)) = (
+                row[j..].first_chunk::<{ 8 + LANES - 1 }>(),
+                tr[j..].first_chunk::<8>(),
+            ) else {
+                break;
+            };
+            for i in 0..8 {
+                for p in 0..LANES {
+                    acc[i][p] += seg[i + p] * tc[i];
+                }
+            }
+        }
+        let mut tail = [start; LANES];
+        for k in whole..tw {
+            let tv = tr[k];
+            for (a, v) in tail.iter_mut().zip(&row[k..k + LANES]) {
+                *a += v * tv;
+            }
+        }
+        for p in 0..LANES {
+            let mut s = start;
+            for a in &acc {
+                s += a[p];
+            }
+            dot[p] += s + tail[p];
+        }
+    }
+    dot
 }
 
 /// A place of a correlation map, ordered by its correlation, then the earlier place first.
@@ -863,6 +938,93 @@ mod tests {
             order.push(i);
         }
         assert_eq!(order, vec![1, 3, 5, 4, 0, 6, 2]);
+    }
+
+    /// The correlation of every place, computed one place at a time with `dot8` (the scan as it
+    /// was before `dot8_across`): (bits of the correlation, x, y) in visiting order.
+    fn scan_one_place_at_a_time(
+        img: &[f32],
+        iw: usize,
+        ih: usize,
+        t: &[f32],
+        tw: usize,
+        th: usize,
+    ) -> Vec<(u32, usize, usize)> {
+        let stride = iw + 1;
+        let mut s1 = vec![0f64; stride * (ih + 1)];
+        let mut s2 = vec![0f64; stride * (ih + 1)];
+        for y in 0..ih {
+            let (mut r1, mut r2) = (0f64, 0f64);
+            for x in 0..iw {
+                let v = img[y * iw + x] as f64;
+                r1 += v;
+                r2 += v * v;
+                s1[(y + 1) * stride + x + 1] = s1[y * stride + x + 1] + r1;
+                s2[(y + 1) * stride + x + 1] = s2[y * stride + x + 1] + r2;
+            }
+        }
+        let n = (tw * th) as f64;
+        let mut out = Vec::new();
+        for y in 0..=ih - th {
+            for x in 0..=iw - tw {
+                let [a, b, c, d] = [
+                    y * stride + x,
+                    y * stride + x + tw,
+                    (y + th) * stride + x,
+                    (y + th) * stride + x + tw,
+                ];
+                let sum = s1[d] - s1[b] - s1[c] + s1[a];
+                let var = s2[d] - s2[b] - s2[c] + s2[a] - sum * sum / n;
+                if var <= 1e-6 {
+                    continue;
+                }
+                let mut dot = 0f32;
+                for ty in 0..th {
+                    let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
+                    dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
+                }
+                out.push((((dot as f64 / var.sqrt()) as f32).to_bits(), x, y));
+            }
+        }
+        out
+    }
+
+    /// Correlating neighbouring places side by side gives every place the correlation it had
+    /// one place at a time, to the bit, and visits the same places in the same order: for
+    /// templates narrower than, as wide as and wider than `dot8`'s eight lanes, image widths
+    /// that leave places over after the last group, and a flat band whose places are skipped.
+    #[test]
+    fn side_by_side_correlation_matches_one_place_at_a_time_to_the_bit() {
+        for (iw, ih, tw, th) in [
+            (31usize, 17usize, 3usize, 4usize),
+            (40, 20, 8, 5),
+            (57, 30, 13, 9),
+            (90, 41, 20, 12),
+            (67, 45, 40, 25),
+            (21, 9, 21, 9),
+        ] {
+            let img: Vec<f32> = (0..iw * ih)
+                .map(|i| {
+                    let (x, y) = (i % iw, i / iw);
+                    if (5..9).contains(&y) && x < iw / 2 {
+                        0.5
+                    } else {
+                        ((i * 7919) % 251) as f32 / 250.0 - 0.3
+                    }
+                })
+                .collect();
+            let mut t: Vec<f32> = (0..tw * th)
+                .map(|i| ((i * 104729) % 97) as f32 / 96.0)
+                .collect();
+            normalise(&mut t);
+            let mut seen = Vec::new();
+            scan_ncc(&img, iw, ih, &t, tw, th, |c, x, y| {
+                seen.push((c.to_bits(), x, y))
+            });
+            let want = scan_one_place_at_a_time(&img, iw, ih, &t, tw, th);
+            assert!(!want.is_empty(), "{iw}x{ih} / {tw}x{th}");
+            assert_eq!(seen, want, "{iw}x{ih} / {tw}x{th}");
+        }
     }
 
     /// A textured frame with a distinctive patch at (px, py).
