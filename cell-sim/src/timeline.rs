@@ -18,6 +18,9 @@ pub struct Span {
     pub end: f64,
     /// The state.
     pub execution: Execution,
+    /// The state as the screen shows it ([`shown_state`]): what a reader of this screen can
+    /// report, and what a dry run is scored against.
+    pub shown: Execution,
 }
 
 /// One screen the machine shows, with its truth.
@@ -82,6 +85,22 @@ pub fn status_words(style: ScreenStyle, e: Execution) -> &'static str {
             E::Emergency => "E-STOP",
             _ => "READY",
         },
+    }
+}
+
+/// The state a reader can tell from a screen of `style` showing `e`: `e` itself where the
+/// screen's words, or the block it shows, tell it from the other states; else the state its
+/// words name for all the kinds they cover. A seven-segment panel says `STOP` for an optional
+/// stop, a program stop and a stop button alike and shows no block (its M01 or M00), so on it
+/// any of these is STOPPED. The other styles show the block being run beside their words
+/// (Fanuc's `MEM STOP` and AXIS's `Paused` are told apart by it), or word every state apart.
+pub fn shown_state(style: ScreenStyle, e: Execution) -> Execution {
+    use Execution as E;
+    match (style, e) {
+        (ScreenStyle::SevenSegment, E::OptionalStop | E::ProgramStopped | E::Interrupted) => {
+            E::Stopped
+        }
+        _ => e,
     }
 }
 
@@ -340,6 +359,7 @@ impl Timeline {
                 start: t,
                 end,
                 execution: e,
+                shown: shown_state(style, e),
             });
             match e {
                 Execution::Active => {
@@ -507,6 +527,44 @@ mod tests {
         assert_eq!(alarm.fields.alarms.len(), 1);
         assert_eq!(alarm.lamp, Lamp::Red);
         assert_eq!(alarm.fields.feed, Some(0.0));
+    }
+
+    /// A span is scored as the state its screen can show: a stop commanded by an M01 or M00 is
+    /// told apart from a plain stop exactly where the screen draws the block that commands it,
+    /// or words the stop apart; elsewhere it is shown as STOPPED.
+    #[test]
+    fn spans_say_a_stop_is_shown_as_its_kind_only_where_the_screen_tells_it() {
+        for style in ScreenStyle::ALL {
+            for (kind, m) in [
+                (Execution::OptionalStop, "M01"),
+                (Execution::ProgramStopped, "M00"),
+            ] {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+                let plan = [(Execution::Active, 2.0), (kind, 2.0)];
+                let tl = Timeline::build(&mut rng, style, &plan, 6.0, 0.6);
+                let stop = &tl.screens[tl.screen_at(2.5)];
+                assert_eq!(stop.execution, kind);
+                let drawn =
+                    hmi_synth::screen::render_screen(style, 1280, 800, &stop.content, &mut rng)
+                        .unwrap();
+                let block_drawn = drawn.lines.iter().any(|l| l.text.contains(m));
+                let worded_apart =
+                    status_words(style, kind) != status_words(style, Execution::Stopped);
+                let want = if block_drawn || worded_apart {
+                    kind
+                } else {
+                    Execution::Stopped
+                };
+                assert_eq!(shown_state(style, kind), want, "{style:?} {kind:?}");
+                assert_eq!(tl.spans[1].shown, want, "{style:?} {kind:?}");
+                assert_eq!(tl.spans[0].shown, Execution::Active);
+            }
+        }
+        // The seven-segment panel is the one that cannot tell them.
+        assert_eq!(
+            shown_state(ScreenStyle::SevenSegment, Execution::OptionalStop),
+            Execution::Stopped
+        );
     }
 
     #[test]

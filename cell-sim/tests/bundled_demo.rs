@@ -79,6 +79,9 @@ fn the_bundled_demo_is_small_decodes_and_regenerates_from_its_manifest() {
             }
         }
     }
+    // The manifest regenerates the state spans too, each with the state its screen shows.
+    let spans = serde_json::to_value(&r.timelines[r.scene.target].spans).unwrap();
+    assert_eq!(spans, truth["spans"], "the truth's spans");
     // The demo shows the states a dry run must tell apart.
     let states: Vec<&str> = truth["spans"]
         .as_array()

@@ -8,7 +8,11 @@ Prints each true state change (from --from on: the part of the recording where t
 reading range) with the first reported event naming the new state while it holds, its latency,
 and every reported machine state that the truth did not hold then or in the second before it
 (invented). UNKNOWN and UNAVAILABLE are not machine states and are not counted either way.
-Standard library only.
+
+The truth of a span is the state as its screen shows it (the span's `shown`): a seven-segment
+panel says STOP for an optional stop, a program stop and a stop button alike and shows no block,
+so there they are all STOPPED. Changes whose commanded state differs are listed with both; a
+truth file from before `shown` existed is scored by its `execution`. Standard library only.
 """
 import json
 import sys
@@ -26,6 +30,9 @@ def main():
         sys.exit(__doc__)
     run = json.loads(open(args[0]).read().strip().splitlines()[-1])
     spans = json.load(open(args[1]))["spans"]
+    for s in spans:
+        s["commanded"] = s["execution"]
+        s["execution"] = s.get("shown", s["execution"])
     events = [e for e in run["timeline"] if e["execution"] not in UNSURE]
     found = within = 0
     changes = [s for s in spans[1:] if s["start"] >= start]
@@ -36,13 +43,14 @@ def main():
             (e for e in events if e["execution"] == s["execution"] and s["start"] <= e["time"] < s["end"]),
             None,
         )
+        name = s["execution"] if s["execution"] == s["commanded"] else f"{s['execution']} (commanded {s['commanded']})"
         if hit is None:
-            print(f"| {s['execution']} | {s['start']:.1f} s | missed | |")
+            print(f"| {name} | {s['start']:.1f} s | missed | |")
             continue
         lat = hit["time"] - s["start"]
         found += 1
         within += lat <= 1.0
-        print(f"| {s['execution']} | {s['start']:.1f} s | {hit['time']:.2f} s | {lat:.2f} s |")
+        print(f"| {name} | {s['start']:.1f} s | {hit['time']:.2f} s | {lat:.2f} s |")
     invented = [
         e for e in events
         if not any(x["execution"] == e["execution"] and x["start"] <= e["time"] and x["end"] > e["time"] - 1.0 for x in spans)

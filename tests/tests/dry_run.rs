@@ -21,7 +21,7 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
-/// The truth's spans: (start, end, execution).
+/// The truth's spans: (start, end, the state as the screen shows it).
 fn spans() -> Vec<(f64, f64, String)> {
     let t: Value = serde_json::from_slice(
         &std::fs::read(root().join("examples/recordings/demo/truth.json")).unwrap(),
@@ -35,7 +35,7 @@ fn spans() -> Vec<(f64, f64, String)> {
             (
                 s["start"].as_f64().unwrap(),
                 s["end"].as_f64().unwrap(),
-                s["execution"].as_str().unwrap().to_string(),
+                s["shown"].as_str().unwrap().to_string(),
             )
         })
         .collect()
