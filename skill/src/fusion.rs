@@ -174,9 +174,10 @@ pub struct Fuser {
     expected: f64,
     state: MachineState,
     seq: u64,
-    /// The newest block found in the listing: its number, what it commands (see
-    /// [`Fuser::commanded`]) and when it was read.
-    block_seen: Option<(Option<u64>, Option<Execution>, f64)>,
+    /// The blocks found in the listing lately, oldest first: each one's number, what it
+    /// commands (see [`Fuser::commanded_at`]), when it was read, and whether that frame saw the
+    /// machine running.
+    blocks_seen: VecDeque<(Option<u64>, Option<Execution>, f64, bool)>,
 }
 
 impl Fuser {
@@ -189,7 +190,7 @@ impl Fuser {
             expected: cfg.window as f64,
             state: MachineState::unavailable(0.0),
             seq: 0,
-            block_seen: None,
+            blocks_seen: VecDeque::new(),
         }
     }
 
@@ -211,13 +212,23 @@ impl Fuser {
             let mut commanded = hmi_reader::vocab::commanded_stop(block);
             // The same block read again without its stop (`M30` read as `M50` or `H30`): an OCR
             // slip is far likelier than a stop appearing in a block by one.
-            if let Some((Some(m), Some(c), _)) = self.block_seen
+            if let Some(&(Some(m), Some(c), _, _)) = self.blocks_seen.back()
                 && n == Some(m)
                 && commanded.is_none()
             {
                 commanded = Some(c);
             }
-            self.block_seen = Some((n, commanded, newest));
+            let running = obs.execution == Execution::Active;
+            self.blocks_seen.push_back((n, commanded, newest, running));
+        }
+        // A sighting refines frames up to BLOCK_MEMORY_S from it, and the window reaches back
+        // `window_seconds` at most.
+        while self
+            .blocks_seen
+            .front()
+            .is_some_and(|b| newest - b.2 > BLOCK_MEMORY_S + self.cfg.window_seconds)
+        {
+            self.blocks_seen.pop_front();
         }
         self.window.push_back(obs);
         let keep = MIN_READINGS.min(self.cfg.window);
@@ -238,12 +249,7 @@ impl Fuser {
                 self.state.evidence = self.evidence(e);
                 // Hysteresis: the votes of the other states are spent; a state just left must
                 // win again on frames read after the change.
-                let commanded = self.commanded();
-                let keep: Vec<bool> = self
-                    .window
-                    .iter()
-                    .map(|o| self.refined(o, commanded) == e)
-                    .collect();
+                let keep: Vec<bool> = self.window.iter().map(|o| self.refined(o) == e).collect();
                 let mut keep = keep.into_iter();
                 self.window.retain(|_| keep.next().unwrap_or(false));
             }
@@ -273,7 +279,7 @@ impl Fuser {
     /// may change while nobody looks). Returns the event when the state was something else.
     pub fn source_lost(&mut self, timestamp: f64) -> Option<StatusEvent> {
         self.window.clear();
-        self.block_seen = None;
+        self.blocks_seen.clear();
         if self.state.execution == Execution::Unavailable {
             return None;
         }
@@ -335,10 +341,9 @@ impl Fuser {
     fn winner(&self) -> Option<(Execution, f32)> {
         let total: f32 = self.window.iter().map(|o| o.confidence.max(1e-3)).sum();
         let mut tally: Vec<(Execution, f32, usize)> = Vec::new();
-        let commanded = self.commanded();
         for o in &self.window {
             let w = o.confidence.max(1e-3);
-            let e = self.refined(o, commanded);
+            let e = self.refined(o);
             match tally.iter_mut().find(|t| t.0 == e) {
                 Some(t) => {
                     t.1 += w;
@@ -380,29 +385,36 @@ impl Fuser {
         None
     }
 
-    /// The program stop or end commanded by the block being run, as the newest frame that found
-    /// it in the listing said, for [`BLOCK_MEMORY_S`] after that frame (`None` when that block
-    /// commands none, or no frame found one lately).
-    fn commanded(&self) -> Option<Execution> {
-        let (_, commanded, at) = self.block_seen?;
-        if self.state.timestamp - at <= BLOCK_MEMORY_S {
-            commanded
-        } else {
-            None
-        }
+    /// The program stop or end commanded by the block a machine stopped at time `t` stands at:
+    /// what the newest frame that found the block while the machine was not running says,
+    /// among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the machine run
+    /// in between (that would be another stop); `None` when that block commands none. A frame
+    /// that saw the machine run tells nothing about the block of a stop before or after it: the
+    /// last frames before an M01 find the block before it, and the first ones after the machine
+    /// resumes find the next one.
+    fn commanded_at(&self, t: f64) -> Option<Execution> {
+        let seen = &self.blocks_seen;
+        let ran_between = |a: f64, b: f64| {
+            let (lo, hi) = (a.min(b), a.max(b));
+            seen.iter().any(|s| s.3 && s.2 > lo && s.2 < hi)
+        };
+        seen.iter()
+            .filter(|s| !s.3 && (t - s.2).abs() <= BLOCK_MEMORY_S && !ran_between(s.2, t))
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .and_then(|s| s.1)
     }
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
     /// not find the block being run votes for the kind of stop that block commands, as the
-    /// newest frame that found it says ([`Fuser::commanded`]; the matcher's `refine_by_block`
-    /// does the same within one frame: an optional stop at `M01`, a program stop at `M00`, the
-    /// program's end at `M30`): it does not contradict that frame, it only saw less.
-    fn refined(&self, o: &Observation, commanded: Option<Execution>) -> Execution {
+    /// frames that found it around it say ([`Fuser::commanded_at`]; the matcher's
+    /// `refine_by_block` does the same within one frame: an optional stop at `M01`, a program
+    /// stop at `M00`, the program's end at `M30`): it does not contradict them, it only saw less.
+    fn refined(&self, o: &Observation) -> Execution {
         use Execution as E;
         if o.fields.block.is_some() {
             return o.execution;
         }
-        match (o.execution, commanded) {
+        match (o.execution, self.commanded_at(o.timestamp)) {
             (
                 E::Stopped | E::Interrupted | E::FeedHold,
                 Some(k @ (E::OptionalStop | E::ProgramStopped)),
@@ -415,12 +427,7 @@ impl Fuser {
     fn evidence(&self, e: Execution) -> Evidence {
         let mut lines: Vec<String> = Vec::new();
         let mut frames = Vec::new();
-        let commanded = self.commanded();
-        for o in self
-            .window
-            .iter()
-            .filter(|o| self.refined(o, commanded) == e)
-        {
+        for o in self.window.iter().filter(|o| self.refined(o) == e) {
             frames.push(o.frame);
             for l in &o.lines {
                 if !lines.contains(l) {
@@ -567,6 +574,29 @@ mod tests {
             .filter_map(|o| f.push(o))
             .map(|e| e.state.execution)
             .collect()
+    }
+
+    #[test]
+    fn stops_read_without_their_block_are_the_optional_stop_the_stopped_frames_found() {
+        // A Fanuc M01: only the frames that read the header find the block. The last running
+        // frame found the block before the M01 and the first stopped ones found none; when the
+        // machine resumes, the first frames find the next block (no stop) while the window still
+        // holds frames that read a generic STOP during the optional stop. All those were at the
+        // M01: no STOPPED is reported before, between or after.
+        let running_at = |i: u64, n: u64, block: &str| {
+            let mut o = obs(i, Execution::Active);
+            o.fields.line_number = Some(n);
+            o.fields.block = Some(block.into());
+            o
+        };
+        let states = states_after_active((6..32).map(|i| match i {
+            6 => running_at(i, 430, "N0430 G03 X80.691 Y78.264 R18.013 ;"),
+            7..=8 | 12..=18 => obs(i, Execution::Stopped),
+            9..=11 => with_block(i, Execution::OptionalStop),
+            19 | 22 => running_at(i, 440, "N0440 G01 X103.035 Y85.539 ;"),
+            _ => obs(i, Execution::Active),
+        }));
+        assert_eq!(states, vec![Execution::OptionalStop, Execution::Active]);
     }
 
     #[test]
