@@ -11,7 +11,7 @@ For each seed: renders the demo's scene recipe (`tend sim record --preset all --
 screen's true box at the time between 18 and 22 s where it is widest and fully in view; no
 vocabulary given, so the reader picks the controller; `--words FILE` appends FILE, a cell
 config's [vocabulary] table, as an integrator adds the words of a screen no bundled family
-has), dry-runs it (every readable frame, or --latest) and compares the timeline with the truth from 19 s on (skill/bench/timeline_vs_truth.py).
+has), dry-runs it (every readable frame, or --latest) and compares the timeline with the truth from 19 s on (skill/bench/timeline_vs_truth.py: the state each span's screen shows, its `shown`).
 Prints one line per seed and the totals. Standard library only; needs the tend binary.
 """
 import argparse
