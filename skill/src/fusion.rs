@@ -394,14 +394,21 @@ impl Fuser {
     /// resumes find the next one.
     fn commanded_at(&self, t: f64) -> Option<Execution> {
         let seen = &self.blocks_seen;
-        let ran_between = |a: f64, b: f64| {
-            let (lo, hi) = (a.min(b), a.max(b));
-            seen.iter().any(|s| s.3 && s.2 > lo && s.2 < hi)
+        // The newest after `t` before the machine was next seen running; else the newest at or
+        // before `t`, unless the machine was seen running since.
+        let after = seen
+            .iter()
+            .filter(|s| s.2 > t && s.2 - t <= BLOCK_MEMORY_S)
+            .take_while(|s| !s.3)
+            .last();
+        let before = || {
+            seen.iter()
+                .rev()
+                .filter(|s| s.2 <= t && t - s.2 <= BLOCK_MEMORY_S)
+                .take_while(|s| !s.3)
+                .next()
         };
-        seen.iter()
-            .filter(|s| !s.3 && (t - s.2).abs() <= BLOCK_MEMORY_S && !ran_between(s.2, t))
-            .max_by(|a, b| a.2.total_cmp(&b.2))
-            .and_then(|s| s.1)
+        after.or_else(before).and_then(|s| s.1)
     }
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
