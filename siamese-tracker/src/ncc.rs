@@ -745,33 +745,7 @@ fn scan_ncc(
     if iw < tw || ih < th {
         return;
     }
-    // Integral images of the values and their squares, for each window's mean and norm.
-    let stride = iw + 1;
-    let mut s1 = vec![0f64; stride * (ih + 1)];
-    let mut s2 = vec![0f64; stride * (ih + 1)];
-    for y in 0..ih {
-        let mut r1 = 0f64;
-        let mut r2 = 0f64;
-        for x in 0..iw {
-            let v = img[y * iw + x] as f64;
-            r1 += v;
-            r2 += v * v;
-            s1[(y + 1) * stride + x + 1] = s1[y * stride + x + 1] + r1;
-            s2[(y + 1) * stride + x + 1] = s2[y * stride + x + 1] + r2;
-        }
-    }
-    let n = (tw * th) as f64;
-    // The window's variance (sum of squares less the squared sum over n), or None when flat.
-    let variance = |x: usize, y: usize| {
-        let a = y * stride + x;
-        let b = y * stride + x + tw;
-        let c = (y + th) * stride + x;
-        let d = (y + th) * stride + x + tw;
-        let sum = s1[d] - s1[b] - s1[c] + s1[a];
-        let sq = s2[d] - s2[b] - s2[c] + s2[a];
-        let var = sq - sum * sum / n;
-        (var > 1e-6).then_some(var)
-    };
+    let windows = WindowVariance::new(img, iw, ih, tw, th);
     // The template has zero mean, so the window's mean drops out of the dot product.
     let last = iw - tw;
     for y in 0..=ih - th {
@@ -780,24 +754,83 @@ fn scan_ncc(
         while x + LANES - 1 <= last {
             let dots = dot8_across(img, iw, x, y, t, tw, th);
             for (p, &dot) in dots.iter().enumerate() {
-                if let Some(var) = variance(x + p, y) {
+                if let Some(var) = windows.at(x + p, y) {
                     visit((dot as f64 / var.sqrt()) as f32, x + p, y);
                 }
             }
             x += LANES;
         }
         for x in x..=last {
-            let Some(var) = variance(x, y) else {
-                continue;
-            };
-            let mut dot = 0f32;
-            for ty in 0..th {
-                let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
-                dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
+            if let Some(var) = windows.at(x, y) {
+                visit(
+                    (dot8_at(img, iw, x, y, t, tw, th) as f64 / var.sqrt()) as f32,
+                    x,
+                    y,
+                );
             }
-            visit((dot as f64 / var.sqrt()) as f32, x, y);
         }
     }
+}
+
+/// The variance of every `tw × th` window of an image, from integral images of its values and
+/// their squares.
+struct WindowVariance {
+    s1: Vec<f64>,
+    s2: Vec<f64>,
+    stride: usize,
+    tw: usize,
+    th: usize,
+}
+
+impl WindowVariance {
+    fn new(img: &[f32], iw: usize, ih: usize, tw: usize, th: usize) -> Self {
+        let stride = iw + 1;
+        let mut s1 = vec![0f64; stride * (ih + 1)];
+        let mut s2 = vec![0f64; stride * (ih + 1)];
+        for y in 0..ih {
+            let mut r1 = 0f64;
+            let mut r2 = 0f64;
+            for x in 0..iw {
+                let v = img[y * iw + x] as f64;
+                r1 += v;
+                r2 += v * v;
+                s1[(y + 1) * stride + x + 1] = s1[y * stride + x + 1] + r1;
+                s2[(y + 1) * stride + x + 1] = s2[y * stride + x + 1] + r2;
+            }
+        }
+        Self {
+            s1,
+            s2,
+            stride,
+            tw,
+            th,
+        }
+    }
+
+    /// The variance (sum of squares less the squared sum over n) of the window whose top-left
+    /// corner is `(x, y)`, or `None` when the window is flat.
+    fn at(&self, x: usize, y: usize) -> Option<f64> {
+        let (s1, s2, stride, tw, th) = (&self.s1, &self.s2, self.stride, self.tw, self.th);
+        let a = y * stride + x;
+        let b = y * stride + x + tw;
+        let c = (y + th) * stride + x;
+        let d = (y + th) * stride + x + tw;
+        let sum = s1[d] - s1[b] - s1[c] + s1[a];
+        let sq = s2[d] - s2[b] - s2[c] + s2[a];
+        let var = sq - sum * sum / (tw * th) as f64;
+        (var > 1e-6).then_some(var)
+    }
+}
+
+/// The dot product of a `tw × th` template with the window whose top-left corner is `(x, y)`,
+/// summed row by row with `dot8`.
+fn dot8_at(img: &[f32], iw: usize, x: usize, y: usize, t: &[f32], tw: usize, th: usize) -> f32 {
+    let mut dot = 0f32;
+    for ty in 0..th {
+        let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
+        dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
+    }
+    dot
 }
 
 /// How many neighbouring places `dot8_across` correlates at once (four: its 8 × 4 partial sums
@@ -950,40 +983,14 @@ mod tests {
         tw: usize,
         th: usize,
     ) -> Vec<(u32, usize, usize)> {
-        let stride = iw + 1;
-        let mut s1 = vec![0f64; stride * (ih + 1)];
-        let mut s2 = vec![0f64; stride * (ih + 1)];
-        for y in 0..ih {
-            let (mut r1, mut r2) = (0f64, 0f64);
-            for x in 0..iw {
-                let v = img[y * iw + x] as f64;
-                r1 += v;
-                r2 += v * v;
-                s1[(y + 1) * stride + x + 1] = s1[y * stride + x + 1] + r1;
-                s2[(y + 1) * stride + x + 1] = s2[y * stride + x + 1] + r2;
-            }
-        }
-        let n = (tw * th) as f64;
+        let windows = WindowVariance::new(img, iw, ih, tw, th);
         let mut out = Vec::new();
         for y in 0..=ih - th {
             for x in 0..=iw - tw {
-                let [a, b, c, d] = [
-                    y * stride + x,
-                    y * stride + x + tw,
-                    (y + th) * stride + x,
-                    (y + th) * stride + x + tw,
-                ];
-                let sum = s1[d] - s1[b] - s1[c] + s1[a];
-                let var = s2[d] - s2[b] - s2[c] + s2[a] - sum * sum / n;
-                if var <= 1e-6 {
-                    continue;
+                if let Some(var) = windows.at(x, y) {
+                    let dot = dot8_at(img, iw, x, y, t, tw, th);
+                    out.push((((dot as f64 / var.sqrt()) as f32).to_bits(), x, y));
                 }
-                let mut dot = 0f32;
-                for ty in 0..th {
-                    let row = &img[(y + ty) * iw + x..(y + ty) * iw + x + tw];
-                    dot += dot8(row, &t[ty * tw..(ty + 1) * tw]);
-                }
-                out.push((((dot as f64 / var.sqrt()) as f32).to_bits(), x, y));
             }
         }
         out
