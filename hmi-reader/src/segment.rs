@@ -51,6 +51,14 @@ pub struct SegmentOptions {
     pub valley_share: f32,
     /// Ink density at most this for leaves under 8 px high.
     pub max_density_small: f32,
+    /// A leaf under 8 px high with fewer runs per column than `min_runs_per_column` is still
+    /// text when its ink's vertical centre moves by at most this share of its height from its
+    /// first to its last quarter (blurred small text is one blob per column; a slanted edge
+    /// climbs across its rows)...
+    pub max_drift_small: f32,
+    /// ... and at least this share of its columns has no ink (the gaps between words; an edge
+    /// is unbroken).
+    pub min_gaps_small: f32,
 }
 
 impl Default for SegmentOptions {
@@ -68,6 +76,8 @@ impl Default for SegmentOptions {
             min_runs_per_column: 1.1,
             valley_share: 0.15,
             max_density_small: 0.72,
+            max_drift_small: 0.3,
+            min_gaps_small: 0.05,
         }
     }
 }
@@ -83,6 +93,12 @@ pub struct LeafFeatures {
     pub density: f32,
     /// Mean number of ink runs in a column (over columns with ink).
     pub runs_per_column: f32,
+    /// Share of the columns with no ink.
+    pub gaps: f32,
+    /// How far the ink's mean row moves from the first quarter of the inked columns to the
+    /// last, as a share of the height (0 for a level line of text, near 1 for an edge slanted
+    /// across the whole box).
+    pub drift: f32,
 }
 
 /// A leaf of the cut with its features and whether it passed the text tests.
@@ -214,7 +230,7 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     cut(&mask, full, opts, u32::MAX, 0, &mut leaves);
     let mut heights: Vec<u32> = leaves
         .iter()
-        .filter(|r| is_text(&features(&mask, **r), opts))
+        .filter(|r| is_text_shaped(&features(&mask, **r), opts))
         .map(|r| r.h())
         .collect();
     if !heights.is_empty() {
@@ -462,7 +478,7 @@ fn cut(
     // broke up (too short to be removed as rules) can leave a few ink pixels in every row of a
     // panel, and a piece of several lines that is not text would be dropped whole. In such a
     // piece, rows far emptier than its busy ones are the gaps between lines.
-    if r.h() >= 3 * opts.min_height.max(2) && !is_text(&features(mask, r), opts) {
+    if r.h() >= 3 * opts.min_height.max(2) && !is_text_shaped(&features(mask, r), opts) {
         let bands = valley_bands(&rows, opts.valley_share);
         if bands.len() > 1 {
             cut_bands(mask, r, &bands, opts, line_h, depth, out);
@@ -545,29 +561,45 @@ fn valley_bands(counts: &[u32], share: f32) -> Vec<(u32, u32)> {
 fn features(mask: &GrayImage, r: PixRect) -> LeafFeatures {
     let mut ink = 0u64;
     let mut runs = 0u64;
-    let mut cols_with_ink = 0u64;
+    // The mean ink row of each inked column, for the drift.
+    let mut centres: Vec<f32> = Vec::with_capacity(r.w() as usize);
     for x in r.x0..r.x1 {
         let mut prev = false;
-        let mut col_ink = false;
+        let (mut n, mut rows) = (0u64, 0u64);
         for y in r.y0..r.y1 {
             let v = is_ink(mask, x, y);
             if v {
-                ink += 1;
-                col_ink = true;
+                n += 1;
+                rows += u64::from(y - r.y0);
                 if !prev {
                     runs += 1;
                 }
             }
             prev = v;
         }
-        cols_with_ink += u64::from(col_ink);
+        ink += n;
+        if n > 0 {
+            centres.push(rows as f32 / n as f32);
+        }
     }
     let area = (u64::from(r.w()) * u64::from(r.h())).max(1);
+    let q = (centres.len() / 4).max(1);
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+    let drift = if centres.is_empty() {
+        0.0
+    } else {
+        (mean(&centres[centres.len() - q.min(centres.len())..])
+            - mean(&centres[..q.min(centres.len())]))
+        .abs()
+            / r.h().max(1) as f32
+    };
     LeafFeatures {
         height: r.h(),
         width: r.w(),
         density: ink as f32 / area as f32,
-        runs_per_column: runs as f32 / cols_with_ink.max(1) as f32,
+        runs_per_column: runs as f32 / (centres.len() as f32).max(1.0),
+        gaps: 1.0 - centres.len() as f32 / r.w().max(1) as f32,
+        drift,
     }
 }
 
@@ -581,8 +613,17 @@ fn max_density(height: u32, opts: &SegmentOptions) -> f32 {
     }
 }
 
-/// The text tests.
+/// The text tests: a leaf shaped like text of any size ([`is_text_shaped`]), or a blurred line
+/// of small text.
 pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    is_text_shaped(f, opts) || small_blurred_line(f, opts)
+}
+
+/// The text tests that also shape the cut (the screen's line height, the valley cut): height,
+/// width, density and runs per column. The blurred small lines that [`is_text`] adds are only
+/// a verdict on the leaves the cut gives, so that a screen's segmentation does not change with
+/// them.
+fn is_text_shaped(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
     f.height >= opts.min_height
         && f.height <= opts.max_height
         && f.width >= 2
@@ -592,6 +633,21 @@ pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
         && f.density <= max_density(f.height, opts)
         && f.runs_per_column <= opts.max_runs_per_column
         && f.runs_per_column >= opts.min_runs_per_column
+}
+
+/// A line of text under 8 px high, blurred (defocus, a distant camera) until each column holds
+/// one blob: fewer runs per column than larger text, but level (its ink's mean row stays put
+/// from one end to the other) and broken by the gaps between its words, where a frame line or
+/// a bar edge slanted by the view climbs across its rows without a gap.
+fn small_blurred_line(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    f.height >= opts.min_height
+        && f.height < 8
+        && (f.width as f32) >= 2.0 * f.height as f32
+        && f.density >= opts.min_density
+        && f.density <= opts.max_density_small
+        && f.runs_per_column >= 1.0
+        && f.drift <= opts.max_drift_small
+        && f.gaps >= opts.min_gaps_small
 }
 
 #[cfg(test)]
@@ -690,6 +746,8 @@ mod tests {
             width: 15,
             density: 0.63,
             runs_per_column: 1.33,
+            gaps: 0.1,
+            drift: 0.0,
         };
         assert!(is_text(&f, &SegmentOptions::default()));
         // A filled bar of that height is not.
@@ -698,8 +756,73 @@ mod tests {
             width: 60,
             density: 0.97,
             runs_per_column: 1.0,
+            gaps: 0.0,
+            drift: 0.0,
         };
         assert!(!is_text(&bar, &SegmentOptions::default()));
+    }
+
+    #[test]
+    fn blurred_small_lines_are_text_and_slanted_edges_are_not() {
+        // Measured on camera frames of rendered recordings: a Fanuc status line `MEM **** ***
+        // ***` 7 px high and a defocused listing line, each column one blob (fewer runs per
+        // column than the 1.1 larger text has), level and broken by word gaps; and a panel
+        // edge the view slants across 7 rows, unbroken.
+        let opts = SegmentOptions::default();
+        let line = |runs_per_column, gaps, drift| LeafFeatures {
+            height: 7,
+            width: 76,
+            density: 0.33,
+            runs_per_column,
+            gaps,
+            drift,
+        };
+        assert!(is_text(&line(1.09, 0.38, 0.22), &opts));
+        assert!(is_text(&line(1.0, 0.47, 0.03), &opts));
+        let edge = LeafFeatures {
+            height: 7,
+            width: 261,
+            density: 0.15,
+            runs_per_column: 1.0,
+            gaps: 0.0,
+            drift: 0.67,
+        };
+        assert!(!is_text(&edge, &opts));
+        // Level but unbroken (a bar's edge seen straight on), or broken but climbing: not text.
+        assert!(!is_text(&line(1.0, 0.0, 0.04), &opts));
+        assert!(!is_text(&line(1.0, 0.23, 0.36), &opts));
+        // From 8 px up the runs per column still decide.
+        assert!(!is_text(
+            &LeafFeatures {
+                height: 9,
+                ..line(1.05, 0.38, 0.0)
+            },
+            &opts
+        ));
+    }
+
+    #[test]
+    fn a_slanted_edge_drifts_and_a_level_line_does_not() {
+        let mut img = GrayImage::new(60, 7);
+        for x in 0..60u32 {
+            img.put_pixel(x, (x * 7 / 60).min(6), Luma([255]));
+        }
+        let r = PixRect {
+            x0: 0,
+            y0: 0,
+            x1: 60,
+            y1: 7,
+        };
+        let f = features(&img, r);
+        assert!(f.drift > 0.6 && f.gaps == 0.0, "{f:?}");
+        let mut img = GrayImage::new(60, 7);
+        for x in (0..60u32).filter(|x| x % 10 < 7) {
+            for y in 2..5 {
+                img.put_pixel(x, y, Luma([255]));
+            }
+        }
+        let f = features(&img, r);
+        assert!(f.drift < 0.01 && (f.gaps - 0.3).abs() < 1e-6, "{f:?}");
     }
 
     #[test]
@@ -717,7 +840,7 @@ mod tests {
         fn reading_order_is_a_permutation_and_never_panics(
             boxes in proptest::collection::vec((0f32..500., 0f32..500., 1f32..60., 1f32..60.), 0..60)
         ) {
-            let f = LeafFeatures { height: 1, width: 1, density: 0.0, runs_per_column: 0.0 };
+            let f = LeafFeatures { height: 1, width: 1, density: 0.0, runs_per_column: 0.0, gaps: 0.0, drift: 0.0 };
             let mut leaves: Vec<Leaf> = boxes.iter()
                 .map(|&(x, y, w, h)| Leaf { bbox: BBox::new(x, y, w, h), features: f, is_text: true })
                 .collect();

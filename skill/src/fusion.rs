@@ -210,13 +210,21 @@ impl Fuser {
         if let Some(block) = obs.fields.block.as_deref() {
             let n = obs.fields.line_number;
             let mut commanded = hmi_reader::vocab::commanded_stop(block);
-            // The same block read again without its stop (`M30` read as `M50` or `H30`): an OCR
-            // slip is far likelier than a stop appearing in a block by one.
-            if let Some(&(Some(m), Some(c), _, _)) = self.blocks_seen.back()
-                && n == Some(m)
-                && commanded.is_none()
-            {
-                commanded = Some(c);
+            // A block's words do not change while it is read again: the same number read
+            // without its stop (`M30` read as `M50` or `H30`) or with another (`M30` as `M0`)
+            // is an OCR slip, far likelier than a stop appearing in a block or turning into
+            // another. It commands the stop most of its sightings read (the first on a tie).
+            if n.is_some() {
+                let mut votes: Vec<(Execution, usize)> = Vec::new();
+                let same = self.blocks_seen.iter().filter(|s| s.0 == n).map(|s| s.1);
+                for k in same.chain([commanded]).flatten() {
+                    match votes.iter_mut().find(|v| v.0 == k) {
+                        Some(v) => v.1 += 1,
+                        None => votes.push((k, 1)),
+                    }
+                }
+                let best = votes.iter().map(|v| v.1).max();
+                commanded = votes.iter().find(|v| Some(v.1) == best).map(|v| v.0);
             }
             let running = obs.execution == Execution::Active;
             self.blocks_seen.push_back((n, commanded, newest, running));
@@ -385,15 +393,30 @@ impl Fuser {
         None
     }
 
-    /// The program stop or end commanded by the block a machine stopped at time `t` stands at:
+    /// The program stop or end commanded by the block a machine stopped at time `t` stands at.
+    /// A frame that read the block's number `n` in the header (but not the block in the
+    /// listing) stands at that block: what the newest frame at most [`BLOCK_MEMORY_S`] from
+    /// `t` that found a block of that number (or one digit from it, an OCR slip) says, and
+    /// `None` when none did. A program's end and the reset after it both show `****` and
+    /// neither runs; only the number tells them apart. Without a number:
     /// what the newest frame that found the block while the machine was not running says,
     /// among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the machine run
     /// in between (that would be another stop); `None` when that block commands none. A frame
     /// that saw the machine run tells nothing about the block of a stop before or after it: the
     /// last frames before an M01 find the block before it, and the first ones after the machine
     /// resumes find the next one.
-    fn commanded_at(&self, t: f64) -> Option<Execution> {
+    fn commanded_at(&self, t: f64, n: Option<u64>) -> Option<Execution> {
         let seen = &self.blocks_seen;
+        if let Some(n) = n {
+            return seen
+                .iter()
+                .rev()
+                .filter(|s| (s.2 - t).abs() <= BLOCK_MEMORY_S)
+                .find(|s| {
+                    s.0.is_some_and(|m| m == n || hmi_reader::vocab::one_digit_apart(m, n))
+                })
+                .and_then(|s| s.1);
+        }
         // The newest after `t` before the machine was next seen running; else the newest at or
         // before `t`, unless the machine was seen running since.
         let after = seen
@@ -421,7 +444,10 @@ impl Fuser {
         if o.fields.block.is_some() {
             return o.execution;
         }
-        match (o.execution, self.commanded_at(o.timestamp)) {
+        match (
+            o.execution,
+            self.commanded_at(o.timestamp, o.fields.line_number),
+        ) {
             (
                 E::Stopped | E::Interrupted | E::FeedHold,
                 Some(k @ (E::OptionalStop | E::ProgramStopped)),
@@ -604,6 +630,41 @@ mod tests {
             _ => obs(i, Execution::Active),
         }));
         assert_eq!(states, vec![Execution::OptionalStop, Execution::Active]);
+    }
+
+    /// An observation that read the header's number `n` and, when `block` is given, found it.
+    fn numbered(i: u64, e: Execution, n: u64, block: Option<&str>) -> Observation {
+        let mut o = obs(i, e);
+        o.fields.line_number = Some(n);
+        o.fields.block = block.map(Into::into);
+        o
+    }
+
+    #[test]
+    fn a_block_read_again_with_another_stop_keeps_the_stop_most_reads_saw() {
+        // After M30 one frame in three finds the block; one of them reads its M30 as M0 (a
+        // program stop, which `****` does not refine). The frames that read only `****` still
+        // stand at the program's end, not at a reset.
+        let states = states_after_active((6..30).map(|i| match (i, i % 3) {
+            (12, _) => numbered(i, Execution::Ready, 505, Some("N0505 M0 ;")),
+            (_, 0) => numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;")),
+            _ => obs(i, Execution::Ready),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted]);
+    }
+
+    #[test]
+    fn the_number_read_tells_a_programs_end_from_the_reset_after_it() {
+        // A Fanuc M30 and then a reset: both show `****` and neither runs. During the end one
+        // frame in three finds the block (`N0505 M30`); after the reset the frames read the
+        // header's new number (the next program's first block) but not its listing line. They
+        // stand at another block: the reset is reported, not the end held for 3 s.
+        let states = states_after_active((6..36).map(|i| match (i, i % 3) {
+            (..=20, 0) => numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;")),
+            (..=20, _) => obs(i, Execution::Ready),
+            _ => numbered(i, Execution::Ready, 650, None),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted, Execution::Ready]);
     }
 
     #[test]

@@ -348,10 +348,15 @@ fn read_with(
         }
     }
     // The current block: the listed block whose N matches the sequence number shown, or else
-    // the only one whose N differs from it in one digit (an OCR slip in the small header).
+    // the only one whose N differs from it in one digit (an OCR slip in the small header), but
+    // that one only when it commands a stop or the program's end. Neighbouring blocks differ
+    // in one digit too, and the header's own line may just not have been read: at `N00505`
+    // with `N0505 M30 ;` unread, `N0500 G01 …` is no evidence that the machine stands at no
+    // stop, where `N0505 M30` behind a header read `N00585` is evidence that it does.
     let mut current = None;
     if let Some(n) = c.out.fields.line_number
-        && let Some(g) = listed_block(&c.out.gcode, n)
+        && let Some((g, exact)) = listed_block(&c.out.gcode, n)
+        && (exact || program_end_or_stop(&g.repair.block).is_some())
     {
         c.out.fields.line_number = g.repair.block.line_number();
         c.out.fields.block = Some(g.repair.text.clone());
@@ -772,27 +777,30 @@ fn marker_hits(lines: &[TextLine], v: &Vocabulary, o: &MatchOptions) -> usize {
         .count()
 }
 
-/// Emergency beats alarm beats the rest; two different other states are a contradiction.
-/// The listed block numbered `n`; failing that, the only listed block whose number differs from
-/// `n` in one digit (both written with the same count of digits, leading zeros added).
-fn listed_block(gcode: &[GcodeLine], n: u64) -> Option<&GcodeLine> {
+/// Whether two block numbers differ in exactly one digit, written with the same count of digits
+/// (leading zeros added): an OCR slip in a sequence number.
+pub fn one_digit_apart(a: u64, b: u64) -> bool {
+    let (a, b) = (a.to_string(), b.to_string());
+    let len = a.len().max(b.len());
+    let (a, b) = (format!("{a:0>len$}"), format!("{b:0>len$}"));
+    a.bytes().zip(b.bytes()).filter(|(x, y)| x != y).count() == 1
+}
+
+/// The listed block numbered `n` (and `true`); failing that, the only listed block whose number
+/// differs from `n` in one digit (both written with the same count of digits, leading zeros
+/// added; and `false`).
+fn listed_block(gcode: &[GcodeLine], n: u64) -> Option<(&GcodeLine, bool)> {
     let numbered = || {
         gcode
             .iter()
             .filter_map(|g| g.repair.block.line_number().map(|m| (g, m)))
     };
     if let Some((g, _)) = numbered().find(|&(_, m)| m == n) {
-        return Some(g);
+        return Some((g, true));
     }
-    let one_digit_apart = |a: u64, b: u64| {
-        let (a, b) = (a.to_string(), b.to_string());
-        let len = a.len().max(b.len());
-        let (a, b) = (format!("{a:0>len$}"), format!("{b:0>len$}"));
-        a.bytes().zip(b.bytes()).filter(|(x, y)| x != y).count() == 1
-    };
     let mut near = numbered().filter(|&(_, m)| one_digit_apart(m, n));
     match (near.next(), near.next()) {
-        (Some((g, _)), None) => Some(g),
+        (Some((g, _)), None) => Some((g, false)),
         _ => None,
     }
 }
@@ -836,6 +844,7 @@ fn refine_by_block(c: &mut Ctx<'_>, commanded: Execution, line: usize, score: f3
     c.source("execution", line, score);
 }
 
+/// Emergency beats alarm beats the rest; two different other states are a contradiction.
 fn decide(c: &mut Ctx<'_>) {
     let strongest = |e: Execution, states: &[(Execution, f32, usize)]| {
         states

@@ -187,6 +187,22 @@ fn the_block_being_run_tells_the_kinds_of_stop_apart() {
         screen("00436", "MEM STOP *** ***").execution,
         Execution::Stopped
     );
+    // A block one digit away that commands no stop is not taken for the current one: blocks
+    // beside each other differ in one digit, and the header's own line may just not have been
+    // read. At `N00505` with `N0505 M30 ;` unread, the block being run is not known (not
+    // `N0500`), and the header's number stands.
+    let f = read(
+        "fanuc",
+        &[
+            "O3195 N00505",
+            "N0490 G01 Z-4.674 F425 ;",
+            "N0500 G01 X53.651 Y-87.829 ;",
+            "N0510 G01 X30.847 Y-100.000 ;",
+            "MEM **** *** ***",
+        ],
+    );
+    assert_eq!(f.fields.line_number, Some(505));
+    assert_eq!(f.fields.block, None);
     // A header whose program number the OCR garbled still gives the sequence number.
     let f = read(
         "fanuc",
