@@ -123,6 +123,26 @@ fn emergency_alarm(style: ScreenStyle) -> &'static str {
     }
 }
 
+/// The message an alarm span shows: `picked`, or when it names the emergency stop (`107
+/// EMERGENCY OFF`, `E-STOP ACTIVE`: a controller shows those when the e-stop is pressed, which is
+/// the EMERGENCY state, not ALARM) the next message of the list that does not. The choice draws
+/// nothing more from the random stream, so only recordings that drew such a message change.
+fn alarm_of(picked: Option<&'static str>) -> &'static str {
+    let all = hmi_synth::text::ALARMS;
+    let Some(p) = picked else { return "ALARM" };
+    let start = all.iter().position(|a| *a == p).unwrap_or(0);
+    (0..all.len())
+        .map(|k| all[(start + k) % all.len()])
+        .find(|a| !names_emergency_stop(a))
+        .unwrap_or("ALARM")
+}
+
+/// Whether an alarm message names the emergency stop.
+pub fn names_emergency_stop(text: &str) -> bool {
+    let t = text.to_ascii_uppercase();
+    t.contains("EMERGENCY") || t.contains("E-STOP") || t.contains("ESTOP")
+}
+
 /// Splits "PS0010 IMPROPER G-CODE" into its code and text (a leading token with a digit is a code).
 pub fn split_alarm(s: &str) -> Alarm {
     let mut it = s.splitn(2, ' ');
@@ -344,7 +364,7 @@ impl Timeline {
         let mut cursor = 4usize; // the block being run
         let mut parts = rng.random_range(0..200u32);
         let mut t = 0.0f64;
-        let alarm_text = *hmi_synth::text::ALARMS.choose(rng).unwrap_or(&"ALARM");
+        let alarm_text = alarm_of(hmi_synth::text::ALARMS.choose(rng).copied());
         let mut steps: Vec<(Execution, f64)> = plan.to_vec();
         let planned: f64 = steps.iter().map(|s| s.1).sum();
         if planned < duration {
@@ -578,6 +598,25 @@ mod tests {
             }
             assert_ne!(w[0].0, w[1].0);
         }
+    }
+
+    #[test]
+    fn an_alarm_span_never_shows_an_emergency_stop_message() {
+        // The list holds e-stop messages (for the EMERGENCY spans of other styles); an ALARM
+        // span that drew one shows the next other message instead.
+        assert!(
+            hmi_synth::text::ALARMS
+                .iter()
+                .any(|a| names_emergency_stop(a))
+        );
+        for a in hmi_synth::text::ALARMS {
+            let shown = alarm_of(Some(a));
+            assert!(!names_emergency_stop(shown), "{a} -> {shown}");
+            if !names_emergency_stop(a) {
+                assert_eq!(shown, *a);
+            }
+        }
+        assert_eq!(alarm_of(Some("E-STOP ACTIVE")), "Joint 0 following error");
     }
 
     #[test]

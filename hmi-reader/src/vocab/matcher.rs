@@ -478,10 +478,29 @@ fn alarm(c: &mut Ctx<'_>, v: &Vocabulary, i: usize, toks: &[String]) -> bool {
     if score < c.o.min_score {
         return false;
     }
+    let state = alarm_state(&text, c.o);
     c.out.fields.alarms.push(Alarm { code, text });
     c.source("alarm", i, score);
-    c.states.push((Execution::Alarm, score, i));
+    c.states.push((state, score, i));
     true
+}
+
+/// The state an alarm message stands for: EMERGENCY when it names the emergency stop (Fanuc's
+/// `EX1000 EMERGENCY STOP`, Haas's `107 EMERGENCY OFF`, Siemens's `3000 Emergency stop`,
+/// LinuxCNC's `E-STOP ACTIVE`; a word of it misread by a letter or two), else ALARM. A screen
+/// whose status word the OCR missed still says that the e-stop is pressed.
+fn alarm_state(text: &str, o: &MatchOptions) -> Execution {
+    let emergency = tokens(text).iter().any(|t| {
+        let t = t.trim_matches(|ch: char| !ch.is_ascii_alphanumeric() && ch != '-');
+        ["EMERGENCY", "E-STOP", "ESTOP"]
+            .iter()
+            .any(|w| similarity(t, w) >= o.min_similarity - 0.05)
+    });
+    if emergency {
+        Execution::Emergency
+    } else {
+        Execution::Alarm
+    }
 }
 
 /// Whether a line, spaces ignored, is close to a state phrase (`MEEDHOLD` for `FEED HOLD`): a
@@ -522,10 +541,11 @@ fn region_alarm(c: &mut Ctx<'_>, i: usize) -> bool {
             text: text.clone(),
         }
     };
+    let state = alarm_state(&alarm.text, c.o);
     c.out.fields.alarms.push(alarm);
     c.source("alarm", i, score);
     c.fit -= score;
-    c.states.push((Execution::Alarm, score, i));
+    c.states.push((state, score, i));
     true
 }
 

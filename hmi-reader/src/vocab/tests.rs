@@ -67,6 +67,34 @@ fn alarms_carry_code_and_text_and_set_the_state() {
 }
 
 #[test]
+fn an_alarm_that_names_the_emergency_stop_is_an_emergency() {
+    // The status word misread (`-FMG-`), the alarm line still says the e-stop is pressed.
+    for (family, lines) in [
+        ("fanuc", ["EX1000 EMERGENCY STOP", "MEM -FMG- ALM"]),
+        ("fanuc", ["EX1000 EMEAGFNCY STOP", "MEM -FMG- ALM"]),
+        ("haas", ["107 EMERGENCY OFF", "ALARM"]),
+        ("siemens", ["3000 Emergency stop", "AUTO"]),
+    ] {
+        let f = read(family, &lines);
+        assert_eq!(f.execution, Execution::Emergency, "{lines:?}");
+        assert_eq!(
+            f.fields.alarms.len(),
+            1,
+            "{lines:?}: the alarm is still listed"
+        );
+    }
+    // Other alarms, and words merely like it, stay alarms.
+    assert_eq!(
+        read("fanuc", &["EX1000 DOOR OPEN", "MEM **** *** ALM"]).execution,
+        Execution::Alarm
+    );
+    assert_eq!(
+        read("haas", &["108 SERVO OVERLOAD"]).execution,
+        Execution::Alarm
+    );
+}
+
+#[test]
 fn contradictions_and_weak_text_are_unknown() {
     let f = read("haas", &["RUNNING", "FEED HOLD"]);
     assert_eq!(f.execution, Execution::Unknown);
