@@ -525,7 +525,11 @@ fn region_alarm(c: &mut Ctx<'_>, i: usize) -> bool {
     let line = &c.lines[i];
     let letters = line.text.chars().filter(char::is_ascii_alphabetic).count();
     let score = 0.9 * line.confidence;
-    if letters < 3 || line.confidence < 0.6 || score < c.o.min_score {
+    if letters < 3
+        || line.confidence < 0.6
+        || score < c.o.min_score
+        || looks_like_numbers(&line.text)
+    {
         return false;
     }
     let text = line.text.split_whitespace().collect::<Vec<_>>().join(" ");
@@ -547,6 +551,25 @@ fn region_alarm(c: &mut Ctx<'_>, i: usize) -> bool {
     c.fit -= score;
     c.states.push((state, score, i));
     true
+}
+
+/// Whether most words of a line are numbers or address words (`G01`, `X150.000`, `Z-3.613`,
+/// `N0420`): a listing or position line the OCR garbled past parsing (or that the camera's view
+/// put where the alarm line is expected), not an alarm message. Messages are words (`Joint 0
+/// following error`, `304 INVALID I, J, OR K IN G02 OR G03`).
+fn looks_like_numbers(text: &str) -> bool {
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let numeric = |w: &&&str| {
+        let w = (**w).trim_matches(|ch: char| matches!(ch, ':' | ';' | ',' | '.'));
+        let body = match w.chars().next() {
+            Some(ch) if ch.is_ascii_alphabetic() => &w[1..],
+            _ => w,
+        };
+        let body = body.trim_start_matches(['-', '+']);
+        body.starts_with(|ch: char| ch.is_ascii_digit())
+            && body.chars().all(|ch| ch.is_ascii_digit() || ch == '.')
+    };
+    words.len() >= 3 && 2 * words.iter().filter(numeric).count() > words.len()
 }
 
 /// On the program line: a program number (`O1234`) or a file name (`part.ngc`).

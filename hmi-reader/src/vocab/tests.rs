@@ -326,6 +326,28 @@ fn regions_say_what_a_line_is() {
             .iter()
             .any(|s| s.field == "alarm" && s.text == "MAGAZINE DOOR")
     );
+    // A listing line garbled past parsing, where the alarm line is expected, is no alarm:
+    // its words are numbers and addresses.
+    for listing in [
+        "4 14410 G01 X150.000 Y20.927",
+        "5 N5420.601 Z-3.613 fM25 Z<a",
+    ] {
+        let f = on_screen(
+            "fanuc",
+            &[(listing, 0.02, 0.82), ("MEM **** *** ***", 0.02, 0.89)],
+        );
+        assert!(f.fields.alarms.is_empty(), "{listing}");
+        assert_eq!(f.execution, Execution::Ready, "{listing}");
+    }
+    // A message that names G-codes is still one.
+    let f = on_screen(
+        "fanuc",
+        &[
+            ("INVALID I J OR K IN G02 OR G03", 0.02, 0.82),
+            ("MEM **** *** ***", 0.02, 0.89),
+        ],
+    );
+    assert_eq!(f.execution, Execution::Alarm);
     // The same text elsewhere is nothing.
     let f = on_screen(
         "fanuc",
