@@ -583,15 +583,13 @@ fn features(mask: &GrayImage, r: PixRect) -> LeafFeatures {
         }
     }
     let area = (u64::from(r.w()) * u64::from(r.h())).max(1);
-    let q = (centres.len() / 4).max(1);
-    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
-    let drift = if centres.is_empty() {
-        0.0
-    } else {
-        (mean(&centres[centres.len() - q.min(centres.len())..])
-            - mean(&centres[..q.min(centres.len())]))
-        .abs()
-            / r.h().max(1) as f32
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+    let drift = match centres.len() {
+        0 => 0.0,
+        n => {
+            let q = (n / 4).max(1);
+            (mean(&centres[n - q..]) - mean(&centres[..q])).abs() / r.h().max(1) as f32
+        }
     };
     LeafFeatures {
         height: r.h(),
