@@ -13,9 +13,9 @@
 //! 3. Leaves that fail simple tests (height, width, ink density, strokes per column) are not
 //!    text and are dropped: frame lines, bars, plots and icons. The thresholds are measured on
 //!    rendered screens (see `hmi-reader/README.md`).
-//! 4. A text leaf far taller and wider than the screen's lines (a title or highlight bar whose
-//!    moiré-broken edges glued its fields together) is cut again at a higher ink contrast, which
-//!    leaves only its words.
+//! 4. A leaf far taller and wider than the screen's lines that is text, or too sparse to be text
+//!    (a title or highlight bar whose moiré-broken edges glued its fields together, or filled its
+//!    rows with dashes), is cut again at a higher ink contrast, which leaves only its words.
 
 use crate::binarize::local_contrast_mask;
 use crate::geometry::{BBox, PixRect};
@@ -248,7 +248,9 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
             is_text: is_text(&features, opts),
         };
         match heights.get(heights.len() / 2) {
-            Some(&line_h) if leaf.is_text => {
+            // A bar whose dashed edges fill its rows is too sparse to be text, and its words
+            // would be dropped with it.
+            Some(&line_h) if leaf.is_text || features.density < opts.min_density => {
                 match recut_at_higher_contrast(gray, params, r, opts, line_h) {
                     Some(parts) => out.extend(parts),
                     None => out.push(leaf),
@@ -261,10 +263,10 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     out
 }
 
-/// The text lines inside a text leaf much taller than the screen's lines, found again with a
-/// higher ink contrast (`params`: the window and contrast of the screen's ink map); `None` when
-/// the leaf is not such a leaf or none of the higher contrasts gives lines of the screen's
-/// height.
+/// The text lines inside a leaf (text, or too sparse to be text) much taller than the screen's
+/// lines, found again with a higher ink contrast (`params`: the window and contrast of the
+/// screen's ink map); `None` when the leaf is not such a leaf or none of the higher contrasts
+/// gives lines of the screen's height.
 ///
 /// A title or highlight bar seen by a camera: moiré and noise break the bar's edges (slanted by
 /// the view) into dashes too short to clear as rules, and they glue the words inside the bar into

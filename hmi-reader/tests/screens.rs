@@ -107,3 +107,34 @@ fn the_words_of_a_title_bar_under_moire_come_apart() {
         read.lines.iter().map(|l| &l.text).collect::<Vec<_>>()
     );
 }
+
+/// A camera frame's Fanuc-like screen (rendered seed 61, frame 190): the moiré breaks the title
+/// bar's edges into dashes that fill its rows but leave it too sparse to be text (density 0.08),
+/// so the bar was dropped with the sequence number in it. Cut again at a higher contrast, its
+/// words come apart from the dashes.
+#[test]
+fn the_number_in_a_sparse_dashed_title_bar_is_read() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/fanuc_camera_title_bar_dashed.png"
+    );
+    let img = image::open(path).unwrap();
+    let lines = segment_lines(&img.to_luma8(), &SegmentOptions::default());
+    let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 60.0).collect();
+    assert!(
+        bar.iter()
+            .any(|l| l.x > 400.0 && l.w < 100.0 && l.h <= 10.0),
+        "{lines:?}"
+    );
+    let reader = hmi_reader::Reader::bundled().unwrap();
+    let opts = hmi_reader::ReadOptions {
+        rectify: hmi_reader::Rectify::Off,
+        ..Default::default()
+    };
+    let read = reader.read_screen(&img.to_rgb8(), &opts).unwrap();
+    assert!(
+        read.lines.iter().any(|l| l.text.starts_with("O6285 N")),
+        "{:?}",
+        read.lines.iter().map(|l| &l.text).collect::<Vec<_>>()
+    );
+}
