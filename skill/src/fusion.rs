@@ -396,9 +396,9 @@ impl Fuser {
     /// The program stop or end commanded by the block a machine stopped at time `t` stands at.
     /// A frame that read the block's number `n` in the header (but not the block in the
     /// listing) stands at that block: what the newest frame at most [`BLOCK_MEMORY_S`] from
-    /// `t` that found a block of that number (or one digit from it, an OCR slip) says, and
-    /// `None` when none did. A program's end and the reset after it both show `****` and
-    /// neither runs; only the number tells them apart. Without a number:
+    /// `t` that found a block of that number says (failing that, one a digit from it: an OCR
+    /// slip), and `None` when none did. A program's end and the reset after it both show
+    /// `****` and neither runs; only the number tells them apart. Without a number:
     /// what the newest frame that found the block while the machine was not running says,
     /// among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the machine run
     /// in between (that would be another stop); `None` when that block commands none. A frame
@@ -408,12 +408,18 @@ impl Fuser {
     fn commanded_at(&self, t: f64, n: Option<u64>) -> Option<Execution> {
         let seen = &self.blocks_seen;
         if let Some(n) = n {
-            return seen
-                .iter()
-                .rev()
-                .filter(|s| (s.2 - t).abs() <= BLOCK_MEMORY_S)
-                .find(|s| {
-                    s.0.is_some_and(|m| m == n || hmi_reader::vocab::one_digit_apart(m, n))
+            let near = || {
+                seen.iter()
+                    .rev()
+                    .filter(|s| (s.2 - t).abs() <= BLOCK_MEMORY_S)
+            };
+            // That number's block; only when none was found, one a digit away.
+            return near()
+                .find(|s| s.0 == Some(n))
+                .or_else(|| {
+                    near().find(|s| {
+                        s.0.is_some_and(|m| hmi_reader::vocab::one_digit_apart(m, n))
+                    })
                 })
                 .and_then(|s| s.1);
         }
@@ -665,6 +671,24 @@ mod tests {
             _ => numbered(i, Execution::Ready, 650, None),
         }));
         assert_eq!(states, vec![Execution::ProgramCompleted, Execution::Ready]);
+    }
+
+    #[test]
+    fn the_number_read_prefers_its_own_block_to_a_neighbour() {
+        // An optional stop at N0435: one frame found the M01 block, a later one misread the
+        // header as N00430 and found the block before it (no stop). The frames that read 435
+        // but not its listing line stand at the M01, not at its neighbour one digit away.
+        let states = states_after_active((6..20).map(|i| match i {
+            7 => numbered(i, Execution::OptionalStop, 435, Some("N0435 M01 ;")),
+            8 => numbered(
+                i,
+                Execution::Stopped,
+                430,
+                Some("N0430 G03 X80.691 Y78.264 R18.013 ;"),
+            ),
+            _ => numbered(i, Execution::Stopped, 435, None),
+        }));
+        assert_eq!(states, vec![Execution::OptionalStop]);
     }
 
     #[test]
