@@ -624,6 +624,11 @@ pub fn is_text(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
 /// a verdict on the leaves the cut gives, so that a screen's segmentation does not change with
 /// them.
 fn is_text_shaped(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    shaped_with_runs_from(f, opts, opts.min_runs_per_column)
+}
+
+/// The size, density and runs tests, with at least `min_runs` ink runs per column.
+fn shaped_with_runs_from(f: &LeafFeatures, opts: &SegmentOptions, min_runs: f32) -> bool {
     f.height >= opts.min_height
         && f.height <= opts.max_height
         && f.width >= 2
@@ -632,7 +637,7 @@ fn is_text_shaped(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
         && f.density >= opts.min_density
         && f.density <= max_density(f.height, opts)
         && f.runs_per_column <= opts.max_runs_per_column
-        && f.runs_per_column >= opts.min_runs_per_column
+        && f.runs_per_column >= min_runs
 }
 
 /// A line of text under 8 px high, blurred (defocus, a distant camera) until each column holds
@@ -640,14 +645,11 @@ fn is_text_shaped(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
 /// from one end to the other) and broken by the gaps between its words, where a frame line or
 /// a bar edge slanted by the view climbs across its rows without a gap.
 fn small_blurred_line(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
-    f.height >= opts.min_height
-        && f.height < 8
+    f.height < 8
         && (f.width as f32) >= 2.0 * f.height as f32
-        && f.density >= opts.min_density
-        && f.density <= opts.max_density_small
-        && f.runs_per_column >= 1.0
         && f.drift <= opts.max_drift_small
         && f.gaps >= opts.min_gaps_small
+        && shaped_with_runs_from(f, opts, 1.0)
 }
 
 #[cfg(test)]

@@ -77,35 +77,34 @@ fn grow(b: &BBox, m: f32) -> BBox {
     BBox::new(b.x - m, b.y - m, b.w + 2.0 * m, b.h + 2.0 * m)
 }
 
-/// A Fanuc-like screen's title bar as the cell camera saw it (seed 32 of the rendered cell
-/// recordings, frame 187, the tracked screen region in gray): moiré broke the bar's slanted edges
-/// into dashes that glued "PROGRAM CHECK" and "O5999 N00435" into one piece the bar's height.
-/// They must come out as two lines of the screen's text height, and the first must read.
-#[test]
-fn the_words_of_a_title_bar_under_moire_come_apart() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/fanuc_title_bar_moire.png"
-    );
-    let img = image::open(path).unwrap();
-    let gray = img.to_luma8();
-    let lines = segment_lines(&gray, &SegmentOptions::default());
-    let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 50.0).collect();
-    assert_eq!(bar.len(), 2, "{lines:?}");
-    for l in &bar {
-        assert!(l.h <= 10.0 && l.w < 100.0, "{l:?}");
-    }
+/// The lines the segmenter finds in a camera crop under `tests/fixtures/` and the texts the
+/// bundled reader reads in it (no rectification: the crop is the tracked screen region).
+fn camera_fixture(name: &str) -> (Vec<BBox>, Vec<String>) {
+    let path = format!("{}/tests/fixtures/{name}", env!("CARGO_MANIFEST_DIR"));
+    let img = image::open(&path).unwrap();
+    let lines = segment_lines(&img.to_luma8(), &SegmentOptions::default());
     let reader = hmi_reader::Reader::bundled().unwrap();
     let opts = hmi_reader::ReadOptions {
         rectify: hmi_reader::Rectify::Off,
         ..Default::default()
     };
     let read = reader.read_screen(&img.to_rgb8(), &opts).unwrap();
-    assert!(
-        read.lines.iter().any(|l| l.text == "PROGRAM CHECK"),
-        "{:?}",
-        read.lines.iter().map(|l| &l.text).collect::<Vec<_>>()
-    );
+    (lines, read.lines.into_iter().map(|l| l.text).collect())
+}
+
+/// A Fanuc-like screen's title bar as the cell camera saw it (seed 32 of the rendered cell
+/// recordings, frame 187, the tracked screen region in gray): moiré broke the bar's slanted edges
+/// into dashes that glued "PROGRAM CHECK" and "O5999 N00435" into one piece the bar's height.
+/// They must come out as two lines of the screen's text height, and the first must read.
+#[test]
+fn the_words_of_a_title_bar_under_moire_come_apart() {
+    let (lines, texts) = camera_fixture("fanuc_title_bar_moire.png");
+    let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 50.0).collect();
+    assert_eq!(bar.len(), 2, "{lines:?}");
+    for l in &bar {
+        assert!(l.h <= 10.0 && l.w < 100.0, "{l:?}");
+    }
+    assert!(texts.iter().any(|t| t == "PROGRAM CHECK"), "{texts:?}");
 }
 
 /// A camera frame's Fanuc-like screen (rendered seed 61, frame 190): the moiré breaks the title
@@ -114,27 +113,12 @@ fn the_words_of_a_title_bar_under_moire_come_apart() {
 /// words come apart from the dashes.
 #[test]
 fn the_number_in_a_sparse_dashed_title_bar_is_read() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/fanuc_camera_title_bar_dashed.png"
-    );
-    let img = image::open(path).unwrap();
-    let lines = segment_lines(&img.to_luma8(), &SegmentOptions::default());
+    let (lines, texts) = camera_fixture("fanuc_camera_title_bar_dashed.png");
     let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 60.0).collect();
     assert!(
         bar.iter()
             .any(|l| l.x > 400.0 && l.w < 100.0 && l.h <= 10.0),
         "{lines:?}"
     );
-    let reader = hmi_reader::Reader::bundled().unwrap();
-    let opts = hmi_reader::ReadOptions {
-        rectify: hmi_reader::Rectify::Off,
-        ..Default::default()
-    };
-    let read = reader.read_screen(&img.to_rgb8(), &opts).unwrap();
-    assert!(
-        read.lines.iter().any(|l| l.text.starts_with("O6285 N")),
-        "{:?}",
-        read.lines.iter().map(|l| &l.text).collect::<Vec<_>>()
-    );
+    assert!(texts.iter().any(|t| t.starts_with("O6285 N")), "{texts:?}");
 }
