@@ -174,10 +174,25 @@ pub struct Fuser {
     expected: f64,
     state: MachineState,
     seq: u64,
-    /// The blocks found in the listing lately, oldest first: each one's number, what it
-    /// commands (see [`Fuser::commanded_at`]), when it was read, and whether that frame saw the
-    /// machine running.
-    blocks_seen: VecDeque<(Option<u64>, Option<Execution>, f64, bool)>,
+    /// The blocks found in the listing and the sequence numbers read in the header lately,
+    /// oldest first (see [`Fuser::commanded_at`]).
+    blocks_seen: VecDeque<Sighting>,
+}
+
+/// A frame that found the block being run in the listing, or read only its number in the
+/// header.
+#[derive(Debug, Clone, Copy)]
+struct Sighting {
+    number: Option<u64>,
+    /// The stop this frame read in the block (`None` for a number read without its block).
+    read: Option<Execution>,
+    /// What the block commands, as most sightings of its number read so far.
+    commanded: Option<Execution>,
+    at: f64,
+    /// Whether the frame saw the machine running.
+    running: bool,
+    /// Whether the frame found the block (not only its number).
+    found: bool,
 }
 
 impl Fuser {
@@ -207,34 +222,59 @@ impl Fuser {
             self.times.pop_front();
         }
         self.expected = self.expected_readings();
+        let running = obs.execution == Execution::Active;
         if let Some(block) = obs.fields.block.as_deref() {
             let n = obs.fields.line_number;
             let mut commanded = hmi_reader::vocab::commanded_stop(block);
             // A block's words do not change while it is read again: the same number read
             // without its stop (`M30` read as `M50` or `H30`) or with another (`M30` as `M0`)
             // is an OCR slip, far likelier than a stop appearing in a block or turning into
-            // another. It commands the stop most of its sightings read (the first on a tie).
+            // another. It commands the stop most of its sightings read. On a tie a program stop
+            // loses: `M0` is what a dropped digit makes of `M01`, `M02` and `M30`, and the
+            // reverse needs a digit invented; otherwise the first read wins a tie.
+            let read = commanded;
             if n.is_some() {
                 let mut votes: Vec<(Execution, usize)> = Vec::new();
-                let same = self.blocks_seen.iter().filter(|s| s.0 == n).map(|s| s.1);
-                for k in same.chain([commanded]).flatten() {
+                let same = self
+                    .blocks_seen
+                    .iter()
+                    .filter(|s| s.found && s.number == n)
+                    .map(|s| s.read);
+                for k in same.chain([read]).flatten() {
                     match votes.iter_mut().find(|v| v.0 == k) {
                         Some(v) => v.1 += 1,
                         None => votes.push((k, 1)),
                     }
                 }
-                let best = votes.iter().map(|v| v.1).max();
-                commanded = votes.iter().find(|v| Some(v.1) == best).map(|v| v.0);
+                let rank = |v: &(Execution, usize)| (v.1, v.0 != Execution::ProgramStopped);
+                commanded = votes.iter().rev().max_by_key(|v| rank(v)).map(|v| v.0);
             }
-            let running = obs.execution == Execution::Active;
-            self.blocks_seen.push_back((n, commanded, newest, running));
+            self.blocks_seen.push_back(Sighting {
+                number: n,
+                read,
+                commanded,
+                at: newest,
+                running,
+                found: true,
+            });
+        } else if let Some(n) = obs.fields.line_number {
+            // The header's number alone: the machine stands at that block, whatever it commands
+            // (after a reset, at another block than the program's end).
+            self.blocks_seen.push_back(Sighting {
+                number: Some(n),
+                read: None,
+                commanded: None,
+                at: newest,
+                running,
+                found: false,
+            });
         }
         // A sighting refines frames up to BLOCK_MEMORY_S from it, and the window reaches back
         // `window_seconds` at most.
         while self
             .blocks_seen
             .front()
-            .is_some_and(|b| newest - b.2 > BLOCK_MEMORY_S + self.cfg.window_seconds)
+            .is_some_and(|b| newest - b.at > BLOCK_MEMORY_S + self.cfg.window_seconds)
         {
             self.blocks_seen.pop_front();
         }
@@ -398,10 +438,13 @@ impl Fuser {
     /// listing) stands at that block: what the newest frame at most [`BLOCK_MEMORY_S`] from
     /// `t` that found a block of that number says (failing that, one a digit from it: an OCR
     /// slip), and `None` when none did. A program's end and the reset after it both show
-    /// `****` and neither runs; only the number tells them apart. Without a number:
-    /// what the newest frame that found the block while the machine was not running says,
-    /// among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the machine run
-    /// in between (that would be another stop); `None` when that block commands none. A frame
+    /// `****` and neither runs; only the number tells them apart. Without a number: the
+    /// nearest frame in time that found a block or read a number while the machine was not
+    /// running, among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the
+    /// machine run in between (that would be another stop), stands at the same block; what that
+    /// block commands is then what its number's frames say, as above (after a reset the header
+    /// shows another number under the same `****`, so the nearest frame, not the newest, is the
+    /// one at the same screen); `None` when that block commands none. A frame
     /// that saw the machine run tells nothing about the block of a stop before or after it: the
     /// last frames before an M01 find the block before it, and the first ones after the machine
     /// resumes find the next one.
@@ -411,33 +454,41 @@ impl Fuser {
             let near = || {
                 seen.iter()
                     .rev()
-                    .filter(|s| (s.2 - t).abs() <= BLOCK_MEMORY_S)
+                    .filter(|s| s.found && (s.at - t).abs() <= BLOCK_MEMORY_S)
             };
             // That number's block; only when none was found, one a digit away.
             return near()
-                .find(|s| s.0 == Some(n))
+                .find(|s| s.number == Some(n))
                 .or_else(|| {
                     near().find(|s| {
-                        s.0.is_some_and(|m| hmi_reader::vocab::one_digit_apart(m, n))
+                        s.number
+                            .is_some_and(|m| hmi_reader::vocab::one_digit_apart(m, n))
                     })
                 })
-                .and_then(|s| s.1);
+                .and_then(|s| s.commanded);
         }
-        // The newest after `t` before the machine was next seen running; else the newest at or
-        // before `t`, unless the machine was seen running since.
+        // The first after `t` unless the machine was seen running first, and the newest at or
+        // before `t` unless the machine was seen running since: the nearer of the two.
         let after = seen
             .iter()
-            .filter(|s| s.2 > t && s.2 - t <= BLOCK_MEMORY_S)
-            .take_while(|s| !s.3)
-            .last();
-        let before = || {
-            seen.iter()
-                .rev()
-                .filter(|s| s.2 <= t && t - s.2 <= BLOCK_MEMORY_S)
-                .take_while(|s| !s.3)
-                .next()
+            .filter(|s| s.at > t && s.at - t <= BLOCK_MEMORY_S)
+            .take_while(|s| !s.running)
+            .next();
+        let before = seen
+            .iter()
+            .rev()
+            .filter(|s| s.at <= t && t - s.at <= BLOCK_MEMORY_S)
+            .take_while(|s| !s.running)
+            .next();
+        let nearest = match (after, before) {
+            (Some(a), Some(b)) => Some(if a.at - t < t - b.at { a } else { b }),
+            (a, b) => a.or(b),
         };
-        after.or_else(before).and_then(|s| s.1)
+        let s = nearest?;
+        match s.number {
+            Some(m) => self.commanded_at(t, Some(m)),
+            None => s.commanded,
+        }
     }
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
@@ -447,7 +498,10 @@ impl Fuser {
     /// stop at `M00`, the program's end at `M30`): it does not contradict them, it only saw less.
     fn refined(&self, o: &Observation) -> Execution {
         use Execution as E;
-        if o.fields.block.is_some() {
+        // A frame that found its block but misread its stop (`M30` as `MJ0`) is refined by
+        // what most sightings of that number read; one that found no number has nothing to
+        // look up.
+        if o.fields.block.is_some() && o.fields.line_number.is_none() {
             return o.execution;
         }
         match (
@@ -671,6 +725,86 @@ mod tests {
             _ => numbered(i, Execution::Ready, 650, None),
         }));
         assert_eq!(states, vec![Execution::ProgramCompleted, Execution::Ready]);
+    }
+
+    #[test]
+    fn a_reset_is_told_from_the_end_by_the_new_number_even_in_frames_that_missed_it() {
+        // A Fanuc M30 and then a reset, as above, but after the reset only every other frame
+        // reads the header's new number; the others read `****` alone. The frames that read
+        // nothing but `****` stand where the nearest frame that read a number stood: at the
+        // reset, not at the end a second before.
+        let states = states_after_active((6..40).map(|i| match (i, i % 3) {
+            (..=20, 0) => numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;")),
+            (..=20, _) => obs(i, Execution::Ready),
+            _ if i % 2 == 0 => numbered(i, Execution::Ready, 650, None),
+            _ => obs(i, Execution::Ready),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted, Execution::Ready]);
+        // Only one frame found the end's block. The frames nearer to it than to the reset's
+        // numbers stand at the end, the later ones at the reset.
+        let states = states_after_active((6..40).map(|i| match i {
+            8 => numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;")),
+            ..=20 => obs(i, Execution::Ready),
+            _ if i % 2 == 0 => numbered(i, Execution::Ready, 650, None),
+            _ => obs(i, Execution::Ready),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted, Execution::Ready]);
+    }
+
+    #[test]
+    fn a_frame_that_missed_the_block_stands_where_the_nearest_frame_that_found_one_stood() {
+        // After M30 one frame misread the header's number (`N88505`, no listed block) between
+        // frames that found the end's block. The frames around it that read only `****` stand
+        // at the end, as the frames nearer to them say, not at whatever the newest one read.
+        let states = states_after_active((6..30).map(|i| match i {
+            7 | 9 | 15 | 18 | 21 | 24 | 27 => {
+                numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;"))
+            }
+            12 => numbered(i, Execution::Ready, 88505, None),
+            _ => obs(i, Execution::Ready),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted]);
+    }
+
+    #[test]
+    fn a_frame_that_found_its_block_but_misread_the_stop_counts_for_what_most_read() {
+        // After M30 most frames find the block by the header's number but read its `M30` as
+        // `MJ0` (no stop, so the frame alone says READY); one frame read it right. Those frames
+        // stand at the program's end too.
+        let states = states_after_active((6..24).map(|i| match (i, i % 3) {
+            (7, _) => numbered(i, Execution::ProgramCompleted, 505, Some("N0505 M30 ;")),
+            (_, 0) => obs(i, Execution::Ready),
+            _ => numbered(i, Execution::Ready, 505, Some("N0505 MJ0 ;")),
+        }));
+        assert_eq!(states, vec![Execution::ProgramCompleted]);
+    }
+
+    #[test]
+    fn reads_of_a_block_vote_each_once_and_a_bare_m0_loses_a_tie() {
+        // The first read of the end's block saw `M30` as `M0`, the next two read `M30`: two
+        // reads against one (the first read does not win by being first), and even one against
+        // one, `M0` being what a dropped digit makes of `M30`.
+        let end = |i: u64, block: &str, e: Execution| numbered(i, e, 505, Some(block));
+        for m30_at in [&[10u64, 13][..], &[10]] {
+            let states = states_after_active((6..24).map(|i| match i {
+                7 => end(i, "N0505 M0 ;", Execution::Ready),
+                _ if m30_at.contains(&i) => end(i, "N0505 M30 ;", Execution::ProgramCompleted),
+                _ => obs(i, Execution::Ready),
+            }));
+            assert_eq!(
+                states,
+                vec![Execution::ProgramCompleted],
+                "M30 read at {m30_at:?}"
+            );
+        }
+        // An optional stop whose block was read as `M0` twice before three reads of `M01`:
+        // the early lead does not stick (each read counts once, not the verdict it gave).
+        let states = states_after_active((6..40).map(|i| match i {
+            7 | 9 => numbered(i, Execution::ProgramStopped, 435, Some("N0435 M0 ;")),
+            12 | 15 | 18 => numbered(i, Execution::OptionalStop, 435, Some("N0435 M01 ;")),
+            _ => numbered(i, Execution::Stopped, 435, None),
+        }));
+        assert_eq!(states.last(), Some(&Execution::OptionalStop), "{states:?}");
     }
 
     #[test]
