@@ -251,7 +251,7 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
             // A bar whose dashed edges fill its rows is too sparse to be text, and its words
             // would be dropped with it.
             Some(&line_h) if leaf.is_text || features.density < opts.min_density => {
-                match recut_at_higher_contrast(gray, params, r, opts, line_h) {
+                match recut_at_higher_contrast(gray, params, r, features.density, opts, line_h) {
                     Some(parts) => out.extend(parts),
                     None => out.push(leaf),
                 }
@@ -263,6 +263,9 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     out
 }
 
+/// Ink density under which a leaf hardly taller than a line is tried again at a higher contrast.
+const SPARSE_BAR_DENSITY: f32 = 0.2;
+
 /// The text lines inside a leaf (text, or too sparse to be text) much taller than the screen's
 /// lines, found again with a higher ink contrast (`params`: the window and contrast of the
 /// screen's ink map); `None` when the leaf is not such a leaf or none of the higher contrasts
@@ -273,16 +276,22 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
 /// one piece the height of the bar, the gaps between its fields filled. The words stand out from
 /// the bar far more than its edges and its moiré do from their surroundings, so at two, three or
 /// four times the contrast only the words are left. A leaf at least 1.6 typical line heights high
-/// and 8 wide is tried; the first contrast whose text leaves are all at most 1.3 line heights
-/// high replaces it with them.
+/// (1.3 when its ink density is under [`SPARSE_BAR_DENSITY`]) and 8 wide is tried; the first
+/// contrast whose text leaves are all at most 1.3 line heights high replaces it with them.
 fn recut_at_higher_contrast(
     gray: &GrayImage,
     (window, delta): (u32, u8),
     r: PixRect,
+    density: f32,
     opts: &SegmentOptions,
     line_h: u32,
 ) -> Option<Vec<Leaf>> {
-    if (r.h() as f32) < 1.6 * line_h as f32 || r.w() < 8 * line_h {
+    // A bar hardly taller than a line whose words sit at its ends is tried too when its ink is
+    // sparse for text (a title bar's two fields and the dashes of its edge, density 0.16,
+    // against 0.30-0.45 for the lines of the same camera frame).
+    let h = r.h() as f32;
+    let sparse_bar = h >= 1.3 * line_h as f32 && density < SPARSE_BAR_DENSITY;
+    if (h < 1.6 * line_h as f32 && !sparse_bar) || r.w() < 8 * line_h {
         return None;
     }
     // The neighbourhood of every pixel of the leaf, so that its local means are as before.

@@ -107,6 +107,21 @@ fn the_words_of_a_title_bar_under_moire_come_apart() {
     assert!(texts.iter().any(|t| t == "PROGRAM CHECK"), "{texts:?}");
 }
 
+/// A camera frame's Fanuc-like screen (rendered seed 53, frame 302, after the program's end):
+/// the title bar's dashed lower edge runs right under its words, so the bar is one piece only
+/// 1.4 line heights high, its words at its two ends and its ink sparse (density 0.16). Cut again
+/// at a higher contrast, its words come apart, and the header with the sequence number reads.
+#[test]
+fn the_number_in_a_title_bar_hardly_taller_than_a_line_is_read() {
+    let (lines, texts) = camera_fixture("fanuc_camera_title_bar_low.png");
+    let bar: Vec<&BBox> = lines.iter().filter(|l| l.y < 20.0).collect();
+    assert_eq!(bar.len(), 2, "{lines:?}");
+    for l in &bar {
+        assert!(l.h <= 8.0 && l.w < 100.0, "{l:?}");
+    }
+    assert!(texts.iter().any(|t| t.starts_with("O9465 N")), "{texts:?}");
+}
+
 /// A camera frame's Fanuc-like screen (rendered seed 61, frame 190): the moiré breaks the title
 /// bar's edges into dashes that fill its rows but leave it too sparse to be text (density 0.08),
 /// so the bar was dropped with the sequence number in it. Cut again at a higher contrast, its
