@@ -520,12 +520,21 @@ fn looks_like_state(t: &Tables<'_>, text: &str) -> bool {
 /// Text on the alarm line that names no state or mode is an alarm message (with its code when
 /// the first word holds a digit). It is placed by where it is, not by what it says, so it does
 /// not count towards how well the vocabulary fits the screen (a family must not win by calling
-/// unreadable text at the right height an alarm), and it needs a confidently read line.
+/// unreadable text at the right height an alarm), and it needs a confidently read line of two
+/// words at least: messages are phrases (`DOOR OPEN`, `E-STOP ACTIVE`), and a lone word there is
+/// a fragment (a menu's `Machine` read as `Machin2` where a family that guessed wrong expects its
+/// alarm line; the state words `ALARM` and `Error` are matched before this).
 fn region_alarm(c: &mut Ctx<'_>, i: usize) -> bool {
     let line = &c.lines[i];
     let letters = line.text.chars().filter(char::is_ascii_alphabetic).count();
+    let words = line
+        .text
+        .split_whitespace()
+        .filter(|w| w.chars().filter(char::is_ascii_alphabetic).count() >= 2)
+        .count();
     let score = 0.9 * line.confidence;
     if letters < 3
+        || words < 2
         || line.confidence < 0.6
         || score < c.o.min_score
         || looks_like_numbers(&line.text)

@@ -383,6 +383,17 @@ fn regions_say_what_a_line_is() {
         let f = on_screen("haas", &[(message, 0.02, 0.84)]);
         assert_eq!(f.execution, Execution::Alarm, "{message} is a real message");
     }
+    // A lone garbled word there is a fragment, not a message: an AXIS menu bar's `Machine`
+    // and `Help` read as `Machin2` and `Hclo` on Heidenhain's alarm line (top right).
+    for fragment in ["Machin2", "Hclo", "Sacnirc"] {
+        let f = on_screen("heidenhain", &[(fragment, 0.6, 0.04)]);
+        assert!(f.fields.alarms.is_empty(), "{fragment}: {f:?}");
+        assert_ne!(f.execution, Execution::Alarm, "{fragment}");
+        let f = on_screen("haas", &[(fragment, 0.02, 0.84)]);
+        assert!(f.fields.alarms.is_empty(), "{fragment}: {f:?}");
+    }
+    let f = on_screen("heidenhain", &[("Axis X limit", 0.6, 0.04)]);
+    assert_eq!(f.execution, Execution::Alarm, "{f:?}");
 
     // Positions come from the DRO block only.
     let f = on_screen("fanuc", &[("X 12.500", 0.6, 0.5), ("Y 99.000", 0.02, 0.2)]);
