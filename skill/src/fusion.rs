@@ -492,15 +492,14 @@ impl Fuser {
     }
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
-    /// not find the block being run votes for the kind of stop that block commands, as the
-    /// frames that found it around it say ([`Fuser::commanded_at`]; the matcher's
-    /// `refine_by_block` does the same within one frame: an optional stop at `M01`, a program
-    /// stop at `M00`, the program's end at `M30`): it does not contradict them, it only saw less.
+    /// not find the block being run, or found it and misread its stop (`M30` as `MJ0`), votes
+    /// for the kind of stop that block commands, as the frames that found it around it say
+    /// ([`Fuser::commanded_at`]; the matcher's `refine_by_block` does the same within one
+    /// frame: an optional stop at `M01`, a program stop at `M00`, the program's end at `M30`):
+    /// it does not contradict them, it only saw less.
     fn refined(&self, o: &Observation) -> Execution {
         use Execution as E;
-        // A frame that found its block but misread its stop (`M30` as `MJ0`) is refined by
-        // what most sightings of that number read; one that found no number has nothing to
-        // look up.
+        // A block found without its number (no header read) has nothing to look up.
         if o.fields.block.is_some() && o.fields.line_number.is_none() {
             return o.execution;
         }
