@@ -43,6 +43,47 @@ fn wait_port(port: u16) {
     }
 }
 
+/// A mosquitto broker of the test's own on a free port, and the port. A broker that exits at
+/// start (the port taken between `free_port` and its bind, on IPv6 say) is started again on
+/// another port, with what it printed shown; one that neither listens nor exits within `WAIT`
+/// fails the test.
+fn start_broker(dir: &Path) -> (Proc, u16) {
+    let mosquitto = if Path::new("/usr/sbin/mosquitto").exists() {
+        "/usr/sbin/mosquitto"
+    } else {
+        "mosquitto"
+    };
+    for _ in 0..5 {
+        let port = free_port();
+        let log = dir.join(format!("mosquitto-{port}.log"));
+        let mut child = Command::new(mosquitto)
+            .args(["-p", &port.to_string()])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap_or_else(|e| {
+                panic!("cannot start mosquitto ({e}): apt-get install mosquitto (.ci/run does)")
+            });
+        let deadline = Instant::now() + WAIT;
+        loop {
+            if TcpStream::connect(("127.0.0.1", port)).is_ok() {
+                return (Proc(child), port);
+            }
+            if let Ok(Some(status)) = child.try_wait() {
+                let said = std::fs::read_to_string(&log).unwrap_or_default();
+                eprintln!("mosquitto on port {port} exited at start ({status}): {said}");
+                break;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "mosquitto does not listen on {port}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    panic!("mosquitto exited at start five times (what it printed is above)");
+}
+
 fn http_get(addr: &str, path: &str) -> (u16, String) {
     let mut s = TcpStream::connect(addr).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
@@ -105,24 +146,7 @@ fn serve_reports_to_every_sink_and_answers_the_supervisor() {
     for f in ["machine.png", "hmi.png"] {
         std::fs::copy(root().join("examples/cells/demo").join(f), dir.join(f)).unwrap();
     }
-    // The broker.
-    let mqtt_port = free_port();
-    let mosquitto = if Path::new("/usr/sbin/mosquitto").exists() {
-        "/usr/sbin/mosquitto"
-    } else {
-        "mosquitto"
-    };
-    let _broker = Proc(
-        Command::new(mosquitto)
-            .args(["-p", &mqtt_port.to_string()])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| {
-                panic!("cannot start mosquitto ({e}): apt-get install mosquitto (.ci/run does)")
-            }),
-    );
-    wait_port(mqtt_port);
+    let (_broker, mqtt_port) = start_broker(&dir);
     // The Dobot controller simulator: tend reads the arm's speed from its feedback port.
     let (dash, feed) = (free_port(), free_port());
     let _dobot = Proc(
