@@ -38,6 +38,7 @@ fn main() {
         machines: 4,
         quality: 80,
         look_alikes: false,
+        point_sampled_grid: false,
     };
     let n = params.frame_count();
     let out = std::env::temp_dir().join(format!("tend-render-bench-{}", std::process::id()));

@@ -32,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             machines: 4,
             quality: 85,
             look_alikes: false,
+            point_sampled_grid: false,
         };
         let mut r = Renderer::new(params.clone())?;
         for (col, m) in moments.iter().enumerate() {

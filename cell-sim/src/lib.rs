@@ -15,7 +15,8 @@
 //! Camera defects: motion blur along the image motion of the gaze point, defocus that lags the
 //! gaze distance and hunts, exposure swings and steps, vignetting, sensor noise, JPEG
 //! compression, glare on the screen glass moving with the camera, and the screen's pixel grid
-//! (which aliases into moiré). Not modelled: lighting and shadows beyond baked shading, lens
+//! (averaged over each pixel's footprint, it aliases into moiré where it is about as fine as the
+//! pixels; `RecordParams::point_sampled_grid` samples it at pixel centres). Not modelled: lighting and shadows beyond baked shading, lens
 //! distortion, rolling shutter, reflections of the scene in the glass, 3-D clutter on the floor.
 #![warn(missing_docs)]
 

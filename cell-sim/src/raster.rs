@@ -46,6 +46,10 @@ pub struct Glass {
     pub glare_radius: f32,
     /// Glare strength (added brightness at the centre, 0..255).
     pub glare: f32,
+    /// Samples the grid at each pixel's centre only (full-contrast aliasing; how recordings were
+    /// made before area sampling). Otherwise a pixel takes the grid's mean over its footprint,
+    /// as a camera's sensor integrates the light over each pixel.
+    pub point_sampled: bool,
 }
 
 /// Shading applied while drawing.
@@ -154,7 +158,7 @@ pub fn draw_quad(canvas: &mut Canvas, cam: &Camera, quad: &Quad, tex: &Texture, 
         let (ds, dt, dw) = (m[0][0], m[1][0], m[2][0]);
         // Mip level from the texel footprint of one pixel at the span's middle.
         let xm = (xa + xb) as f64 * 0.5 + 0.5;
-        let (level, foot) = {
+        let (level, foot, dy) = {
             let at = |x: f64, y: f64| {
                 let w = m[2][0] * x + m[2][1] * y + m[2][2];
                 (
@@ -169,7 +173,8 @@ pub fn draw_quad(canvas: &mut Canvas, cam: &Camera, quad: &Quad, tex: &Texture, 
             let fy = ((py.0 - p.0).powi(2) + (py.1 - p.1).powi(2)).sqrt();
             let foot = fx.max(fy);
             let level = (foot.max(1.0).log2().floor() as usize).min(tex.level_count() - 1);
-            (level, foot / f64::from(1u32 << level))
+            let dy = ((py.0 - p.0) as f32, (py.1 - p.1) as f32);
+            (level, foot / f64::from(1u32 << level), dy)
         };
         let row = &mut buf[y as usize * stride..(y as usize + 1) * stride];
         let covered = &mut canvas.covered[y as usize * fw as usize..(y as usize + 1) * fw as usize];
@@ -183,6 +188,7 @@ pub fn draw_quad(canvas: &mut Canvas, cam: &Camera, quad: &Quad, tex: &Texture, 
             sv: (sv, ds),
             tv: (tv, dt),
             wv: (wv, dw),
+            dy,
             scale: k,
         };
         let gain = (shade.gain * 256.0) as u32;
@@ -205,6 +211,8 @@ struct Span<'a> {
     sv: (f64, f64),
     tv: (f64, f64),
     wv: (f64, f64),
+    /// Texel step (level 0) from one pixel to the one below, at the span's middle.
+    dy: (f32, f32),
     scale: f32,
 }
 
@@ -270,6 +278,7 @@ fn fill_span<const CH: usize, const GLASS: bool>(
         glare_at: (0.0, 0.0),
         glare_radius: 1.0,
         glare: 0.0,
+        point_sampled: true,
     });
     let glass_k = 256.0 / glass.pitch;
     let grid_keep = ((1.0 - glass.grid_depth) * 256.0) as u32;
@@ -323,9 +332,17 @@ fn fill_span<const CH: usize, const GLASS: bool>(
             let (mut g, mut add) = (gain, 0u32);
             if GLASS {
                 // The pixel grid: dark lines over a fifth of each cell.
-                let (gs, gt) = ((ss * glass_k) as i32 & 255, (tt * glass_k) as i32 & 255);
-                if gs < 51 || gt < 51 {
-                    g = (g * grid_keep) >> 8;
+                if glass.point_sampled {
+                    let (gs, gt) = ((ss * glass_k) as i32 & 255, (tt * glass_k) as i32 & 255);
+                    if gs < 51 || gt < 51 {
+                        g = (g * grid_keep) >> 8;
+                    }
+                } else {
+                    // The pixel's footprint spans |ds/dx| + |ds/dy| texels along s (and so for t).
+                    let cs = line_cover(ss, dss.abs() + sp.dy.0.abs(), glass.pitch);
+                    let ct = line_cover(tt, dts.abs() + sp.dy.1.abs(), glass.pitch);
+                    let dark = cs + ct - cs * ct;
+                    g = (g as f32 * (1.0 - glass.grid_depth * dark)) as u32;
                 }
                 let (ddx, ddy) = (ss - glass.glare_at.0, tt - glass.glare_at.1);
                 let r2 = (ddx * ddx + ddy * ddy) * glare_inv;
@@ -343,6 +360,26 @@ fn fill_span<const CH: usize, const GLASS: bool>(
         x = xe;
         p0 = p1;
     }
+}
+
+/// Fraction of each grid cell that its line covers.
+const GRID_LINE: f32 = 51.0 / 256.0;
+
+/// Fraction of the texel interval `[x − w/2, x + w/2]` under the grid's lines (the first
+/// [`GRID_LINE`] of each cell of `pitch` texels); at `x` itself for a footprint under a
+/// thousandth of a texel.
+fn line_cover(x: f32, w: f32, pitch: f32) -> f32 {
+    let l = GRID_LINE * pitch;
+    // Line length in [0, v): whole cells, then the part of the last one.
+    let under = |v: f32| {
+        let k = (v / pitch).floor();
+        k * l + (v - k * pitch).clamp(0.0, l)
+    };
+    if w < 1e-3 {
+        let f = x / pitch - (x / pitch).floor();
+        return if f < GRID_LINE { 1.0 } else { 0.0 };
+    }
+    ((under(x + 0.5 * w) - under(x - 0.5 * w)) / w).clamp(0.0, 1.0)
 }
 
 #[cfg(test)]
@@ -383,6 +420,77 @@ mod tests {
             frame.get_pixel((tl.0 + 2.0) as u32, (tl.1 + 2.0) as u32).0,
             [200, 10, 10]
         );
+    }
+
+    /// A white screen behind a pixel grid (period 1.6 texels, lines 0.3 deep), seen face on from
+    /// `d` m: the gray levels of the middle 60 × 30 pixels.
+    fn screen_through_glass(d: f64, point_sampled: bool) -> Vec<f64> {
+        let cam = Camera {
+            pos: [0.0, 0.0, -d],
+            yaw: 0.0,
+            pitch: 0.0,
+            roll: 0.0,
+            hfov: 1.2,
+            width: 400,
+            height: 300,
+        };
+        let tex = Texture::rgb(&RgbImage::from_pixel(256, 160, Rgb([200, 200, 200])));
+        let quad = Quad {
+            origin: v3(-0.512, 0.32, 0.0),
+            axis_s: v3(0.004, 0.0, 0.0),
+            axis_t: v3(0.0, -0.004, 0.0),
+        };
+        let glass = Glass {
+            pitch: 1.6,
+            grid_depth: 0.3,
+            glare_at: (0.0, 0.0),
+            glare_radius: 1.0,
+            glare: 0.0,
+            point_sampled,
+        };
+        let mut canvas = Canvas::new(400, 300);
+        let shade = Shade {
+            gain: 1.0,
+            glass: Some(glass),
+        };
+        draw_quad(&mut canvas, &cam, &quad, &tex, shade);
+        let mut out = Vec::new();
+        for y in 135..165 {
+            for x in 170..230 {
+                out.push(f64::from(canvas.image.get_pixel(x, y).0[1]));
+            }
+        }
+        out
+    }
+
+    fn mean_and_spread(v: &[f64]) -> (f64, f64) {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
+        (m, var.sqrt())
+    }
+
+    #[test]
+    fn the_pixel_grid_is_averaged_over_each_pixel_and_resolved_close_up() {
+        // From 2.6 m a pixel spans 2.2 texels (1.4 grid cells), as the AXIS-like screens of
+        // rendered recordings do: the sensor averages the lines into an even veil; sampling a
+        // point per pixel beats them into moiré of their full depth.
+        let (area_mean, area_spread) = mean_and_spread(&screen_through_glass(2.6, false));
+        let (point_mean, point_spread) = mean_and_spread(&screen_through_glass(2.6, true));
+        // The lines cover 36 % of the glass: 200 · (1 − 0.3 · 0.36) = 178.4 on average either way.
+        assert!((area_mean - 178.4).abs() < 2.0, "area mean {area_mean}");
+        assert!((point_mean - 178.4).abs() < 6.0, "point mean {point_mean}");
+        // What is left is the box filter's own aliasing (about 4 levels here, against 29).
+        assert!(area_spread < 5.0, "area-sampled grid spread {area_spread}");
+        assert!(
+            point_spread > 20.0,
+            "point-sampled grid spread {point_spread}"
+        );
+        // From 0.3 m a grid cell is 6 pixels wide: its lines are seen, nearly at full depth.
+        let near = screen_through_glass(0.3, false);
+        let darkest = near.iter().cloned().fold(f64::INFINITY, f64::min);
+        let lightest = near.iter().cloned().fold(0.0, f64::max);
+        assert!(darkest <= 150.0, "the resolved lines reach only {darkest}");
+        assert_eq!(lightest, 200.0);
     }
 
     #[test]

@@ -40,6 +40,13 @@ pub struct RecordParams {
     /// and screen style (the distractors preset always does; other presets in 30 % of seeds).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub look_alikes: bool,
+    /// Samples the screens' pixel grid at one point per camera pixel, which beats into moiré of
+    /// the grid's full contrast (recordings made before cell-sim averaged the grid over each
+    /// pixel, the bundled demo among them). Off: each pixel takes the mean of the grid over its
+    /// footprint, as a camera's sensor does; moiré remains where the grid is about as fine as
+    /// the camera's pixels.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub point_sampled_grid: bool,
 }
 
 impl RecordParams {
@@ -304,6 +311,7 @@ impl Renderer {
                 ),
                 glare_radius: sw * 0.22,
                 glare: self.drift.glare[mi],
+                point_sampled: self.params.point_sampled_grid,
             };
             let lit = Shade {
                 gain: 1.0,

@@ -40,6 +40,7 @@ fn the_bundled_demo_is_small_decodes_and_regenerates_from_its_manifest() {
         machines: p["machines"].as_u64().unwrap() as usize,
         quality: p["quality"].as_u64().unwrap() as u8,
         look_alikes: false,
+        point_sampled_grid: p["point_sampled_grid"].as_bool().unwrap_or(false),
     };
 
     // Every frame decodes in pure Rust.

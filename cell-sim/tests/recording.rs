@@ -16,6 +16,7 @@ fn params(preset: Preset, seed: u64) -> RecordParams {
         machines: 3,
         quality: 80,
         look_alikes: false,
+        point_sampled_grid: false,
     }
 }
 

@@ -3,7 +3,7 @@
 found, none invented, each within 1 s, "on the bundled recording and on other rendered ones").
 
     python3 skill/bench/rendered_timelines.py [--tend target/release/tend] [--seeds 21,22,23]
-        [--work /tmp/tend-rendered] [--latest] [--words FILE]
+        [--work /tmp/tend-rendered] [--latest] [--words FILE] [--point-sampled-grid]
 
 For each seed: renders the demo's scene recipe (`tend sim record --preset all --size 864x486
 --seconds 40 --fps 8 --machines 4 --quality 55`, as examples/recordings/demo was made with seed
@@ -11,7 +11,8 @@ For each seed: renders the demo's scene recipe (`tend sim record --preset all --
 screen's true box at the time between 18 and 22 s where it is widest and fully in view; no
 vocabulary given, so the reader picks the controller; `--words FILE` appends FILE, a cell
 config's [vocabulary] table, as an integrator adds the words of a screen no bundled family
-has), dry-runs it (every readable frame, or --latest) and compares the timeline with the truth from 19 s on (skill/bench/timeline_vs_truth.py: the state each span's screen shows, its `shown`).
+has; `--point-sampled-grid` renders the screens' pixel grid as recordings made before session
+18 show it, at its full contrast), dry-runs it (every readable frame, or --latest) and compares the timeline with the truth from 19 s on (skill/bench/timeline_vs_truth.py: the state each span's screen shows, its `shown`).
 Prints one line per seed and the totals. Standard library only; needs the tend binary.
 """
 import argparse
@@ -30,6 +31,7 @@ def main():
     ap.add_argument("--work", default="/tmp/tend-rendered")
     ap.add_argument("--latest", action="store_true")
     ap.add_argument("--words")
+    ap.add_argument("--point-sampled-grid", action="store_true")
     a = ap.parse_args()
     totals = [0, 0, 0, 0]
     for seed in [int(s) for s in a.seeds.split(",")]:
@@ -38,7 +40,8 @@ def main():
         if not os.path.exists(video):
             subprocess.run([a.tend, "sim", "record", "--seed", str(seed), "--out", rec, "--preset", "all",
                             "--size", "864x486", "--seconds", "40", "--fps", "8", "--machines", "4",
-                            "--quality", "55", "--format", "avi"], check=True, stdout=subprocess.DEVNULL,
+                            "--quality", "55", "--format", "avi"]
+                           + (["--point-sampled-grid"] if a.point_sampled_grid else []), check=True, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL)
         truth = json.load(open(os.path.join(rec, "truth.json")))
         target = lambda f: next(m for m in f["machines"] if m["target"])

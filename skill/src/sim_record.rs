@@ -42,6 +42,11 @@ pub struct Args {
     /// and screen style), whatever the preset.
     #[arg(long)]
     pub look_alikes: bool,
+    /// Sample the screens' pixel grid at one point per camera pixel (moiré at the grid's full
+    /// contrast, as recordings made before area sampling, the bundled demo among them, show it).
+    /// By default each pixel takes the grid's mean over its footprint, as a camera's sensor does.
+    #[arg(long)]
+    pub point_sampled_grid: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -65,6 +70,7 @@ pub fn run(a: Args) -> Result<()> {
         machines: a.machines,
         quality: a.quality,
         look_alikes: a.look_alikes,
+        point_sampled_grid: a.point_sampled_grid,
     };
     let threads = if a.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -72,7 +78,7 @@ pub fn run(a: Args) -> Result<()> {
         a.threads
     };
     let command = format!(
-        "tend sim record --seed {} --out DIR --preset {} --size {}x{} --seconds {} --fps {} --machines {} --quality {} --format {}{}",
+        "tend sim record --seed {} --out DIR --preset {} --size {}x{} --seconds {} --fps {} --machines {} --quality {} --format {}{}{}",
         a.seed,
         preset,
         width,
@@ -82,7 +88,12 @@ pub fn run(a: Args) -> Result<()> {
         a.machines,
         a.quality,
         a.format,
-        if a.look_alikes { " --look-alikes" } else { "" }
+        if a.look_alikes { " --look-alikes" } else { "" },
+        if a.point_sampled_grid {
+            " --point-sampled-grid"
+        } else {
+            ""
+        }
     );
     let mut last = 0;
     let summary = cell_sim::record(
