@@ -176,6 +176,12 @@ pub trait Tracker: Send {
     fn update(&mut self, frame: &Gray) -> Track;
     /// Looks for the target in the whole frame; `None` when it is not there.
     fn redetect(&mut self, frame: &Gray) -> Option<Track>;
+    /// A frame went by in which the tracker is neither updated nor asked to re-detect (a
+    /// pipeline searches for a lost target only every few frames): it counts the frame, so
+    /// that what is timed in frames (the hold-off after the target left the view, learnt
+    /// look-alikes) runs in frames of the video, not in calls. Idempotent with an `update` or
+    /// `redetect` of the same frame when called before them.
+    fn skip_frame(&mut self);
     /// The state after the last call.
     fn state(&self) -> TrackState;
     /// How much the current box looks like the target as it was set up (1 right after `init`

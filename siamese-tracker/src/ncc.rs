@@ -131,6 +131,10 @@ pub struct NccTracker {
     close: CloseUp,
 }
 
+/// A place found during the hold-off after an exit is learnt as a look-alike only within this
+/// ratio of the exit box's width ([`NccTracker::hold_off`]).
+const EXIT_SIZE_RATIO: f32 = 1.5;
+
 /// Look-alikes learnt while tracking, at most.
 pub const LEARNT_MAX: usize = 8;
 
@@ -163,12 +167,14 @@ impl NccTracker {
         }
     }
 
-    /// Counts a frame, so that learnt look-alikes are forgotten on time. `update` calls it; a
-    /// tracker that uses this one only to propose re-detections calls it on each of its own
-    /// updates.
+    /// Counts a frame, so that learnt look-alikes are forgotten and the hold-off after an exit
+    /// ends on time. `update` calls it, and `redetect` when no `update` came before it in the
+    /// frame; a tracker that uses this one only to propose re-detections calls it on each of its
+    /// own updates.
     pub fn tick(&mut self) {
         self.updated = true;
         self.frame += 1;
+        self.hold_off = self.hold_off.saturating_sub(1);
         let now = self.frame;
         self.learnt.retain(|(_, until)| *until >= now);
     }
@@ -187,9 +193,13 @@ impl NccTracker {
             .push((t, self.frame + u64::from(self.cfg.learnt_frames)));
     }
 
-    /// For the next `frames` re-detections (one a frame), refuses places that neither overlap
-    /// `exit` nor lie within half its size of it, and learns them as look-alikes: the target
-    /// just left the view at `exit` and cannot be back elsewhere at once.
+    /// For the next `frames` frames, re-detections refuse places that neither overlap `exit`
+    /// nor lie within half its size of it, and learn those of about its size as look-alikes:
+    /// the target just left the view at `exit` and cannot be back elsewhere at once. A place
+    /// half again as large or small as `exit` is refused but not learnt: what looks like the
+    /// target at a size it did not have is no neighbour seen beside it (the neighbours of a row
+    /// of machines are at its distance), and is most often the target itself, come nearer
+    /// while the box that left had slid off it.
     pub fn hold_off(&mut self, frames: u32, exit: Rect) {
         self.hold_off = frames;
         self.exit = exit;
@@ -393,6 +403,12 @@ impl NccTracker {
 }
 
 impl Tracker for NccTracker {
+    fn skip_frame(&mut self) {
+        if self.initialised {
+            self.tick();
+        }
+    }
+
     fn init(&mut self, frame: &Gray, rect: Rect) {
         let rect = rect.clamped(frame.width as f32, frame.height as f32);
         (self.tw, self.th) = self.template_size(rect);
@@ -535,7 +551,6 @@ impl Tracker for NccTracker {
         }
         self.updated = false;
         let holding = self.hold_off > 0;
-        self.hold_off = self.hold_off.saturating_sub(1);
         let fw = frame.width as f32;
         let fh = frame.height as f32;
         // Coarse pass: the first template at half its size (at least 20 pixels on its long
@@ -601,7 +616,10 @@ impl Tracker for NccTracker {
             let size = (self.exit.w * self.exit.h).max(1.0).sqrt();
             let away = (bx - ex).hypot(by - ey) > 0.5 * size && b.iou(&self.exit) < 0.1;
             if away {
-                self.learn_look_alike(frame, b);
+                let ratio = b.w / self.exit.w.max(1.0);
+                if (1.0 / EXIT_SIZE_RATIO..=EXIT_SIZE_RATIO).contains(&ratio) {
+                    self.learn_look_alike(frame, b);
+                }
                 return None;
             }
         }
@@ -1224,6 +1242,45 @@ mod tests {
             "{found:?}"
         );
         assert_eq!(t.state(), TrackState::Tracking);
+    }
+
+    /// The camera comes up to the target fast, the box slides off it onto a part and out
+    /// through the bottom edge, and the target is lost there, in view and three times the
+    /// size of the box that left. A pipeline searches for a lost target every fourth frame and
+    /// tells the tracker of the frames between (`skip_frame`): the hold-off after the exit lasts
+    /// five frames, not five searches, and the target found meanwhile at a size the box never
+    /// had is refused but not learnt as a look-alike. It is found again at the second search,
+    /// four frames on (before: refused at five searches, twenty frames, and learnt each time).
+    #[test]
+    fn a_target_come_near_while_its_box_slid_off_is_found_again_soon_after() {
+        let set_up = scene(480, 270, 200.0, 100.0, 80.0, 1.0);
+        let mut t = NccTracker::new(NccConfig::default());
+        t.init(&set_up, Rect::new(200.0, 100.0, 80.0, 56.0));
+        // Lost leaving through the bottom edge with a box of 70 px.
+        t.hold_off(5, Rect::new(150.0, 240.0, 70.0, 49.0));
+        // Its screen shows something else now: it looks like the set-up only so much.
+        let mut near = scene(480, 270, 90.0, 40.0, 240.0, 1.0);
+        for y in 40..208 {
+            for x in 90..330 {
+                near.data[y * 480 + x] += 0.25 * (x as f32 * 0.08).sin() * (y as f32 * 0.06).cos();
+            }
+        }
+        let mut found_at = None;
+        for i in 0..40u32 {
+            // As the pipeline does: every frame counted, a search every fourth.
+            t.skip_frame();
+            if i % 4 == 0
+                && let Some(tr) = t.redetect(&near)
+            {
+                found_at = Some(i);
+                assert!(
+                    tr.rect.iou(&Rect::new(90.0, 40.0, 240.0, 168.0)) > 0.6,
+                    "{tr:?}"
+                );
+                break;
+            }
+        }
+        assert_eq!(found_at, Some(4), "found again at frame {found_at:?}");
     }
 
     /// The camera pans: the target leaves through the left edge while a look-alike (the same

@@ -628,6 +628,10 @@ impl Tracker for SiamRpnTracker {
         }
     }
 
+    fn skip_frame(&mut self) {
+        self.finder.skip_frame();
+    }
+
     fn redetect(&mut self, frame: &Gray) -> Option<Track> {
         self.zf.as_ref()?;
         let proposal = self.finder.redetect(frame)?;

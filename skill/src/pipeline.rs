@@ -332,6 +332,12 @@ impl Trackers {
         Option<siamese_tracker::Track>,
     ) {
         let ok = |t: siamese_tracker::Track| (t.state != TrackState::Lost).then_some(t);
+        // A lost tracker is searched for only every few frames; it counts the others too.
+        for t in [&mut self.machine, &mut self.hmi] {
+            if t.state() == TrackState::Lost {
+                t.skip_frame();
+            }
+        }
         match self.phase {
             Phase::Search => {
                 // A global search costs ~10 tracking steps: every third frame while nothing
