@@ -820,6 +820,65 @@ mod tests {
         assert_eq!(c.width(), 300);
     }
 
+    /// A tracker that never finds anything and counts how it is called.
+    #[derive(Clone, Default)]
+    struct Counting {
+        /// (frames counted by `skip_frame`, searches).
+        calls: Arc<Mutex<(u32, u32)>>,
+    }
+
+    impl Tracker for Counting {
+        fn init(&mut self, _: &Gray, _: Rect) {}
+        fn update(&mut self, _: &Gray) -> siamese_tracker::Track {
+            panic!("a lost tracker is not updated")
+        }
+        fn redetect(&mut self, _: &Gray) -> Option<siamese_tracker::Track> {
+            self.calls.lock().unwrap().1 += 1;
+            None
+        }
+        fn skip_frame(&mut self) {
+            self.calls.lock().unwrap().0 += 1;
+        }
+        fn state(&self) -> TrackState {
+            TrackState::Lost
+        }
+        fn likeness(&self) -> f32 {
+            0.0
+        }
+        fn boxed_clone(&self) -> Box<dyn Tracker> {
+            Box::new(self.clone())
+        }
+        fn set_look_alikes(&mut self, _: &[Gray]) {}
+    }
+
+    /// While nothing is found, the trackers are searched only every third frame, and every
+    /// frame is counted once by each of them (what they time in frames, the hold-off after an
+    /// exit among it, runs at the video's pace).
+    #[test]
+    fn lost_trackers_count_every_frame_between_their_searches() {
+        let (machine, hmi) = (Counting::default(), Counting::default());
+        let mut t = Trackers {
+            machine: Box::new(machine.clone()),
+            hmi: Box::new(hmi.clone()),
+            phase: Phase::Search,
+            since_search: u32::MAX,
+            since_check: 0,
+        };
+        let g = Gray {
+            width: 8,
+            height: 8,
+            data: vec![0.5; 64],
+        };
+        for _ in 0..30 {
+            assert_eq!(t.step(&g), (None, None));
+        }
+        for c in [&machine, &hmi] {
+            let (counted, searched) = *c.calls.lock().unwrap();
+            assert_eq!(counted, 30);
+            assert!((10..=11).contains(&searched), "{searched} searches");
+        }
+    }
+
     #[test]
     fn binning_averages_blocks() {
         let mut img = RgbImage::new(4, 2);
