@@ -387,17 +387,22 @@ mod tests {
     use super::*;
     use image::Rgb;
 
-    #[test]
-    fn a_facing_quad_lands_where_its_corners_project() {
-        let cam = Camera {
-            pos: [0.0, 0.0, -2.0],
+    /// A camera `d` m in front of the origin looking along +Z, `w × h` pixels.
+    fn facing(d: f64, width: u32, height: u32) -> Camera {
+        Camera {
+            pos: [0.0, 0.0, -d],
             yaw: 0.0,
             pitch: 0.0,
             roll: 0.0,
             hfov: 1.2,
-            width: 200,
-            height: 100,
-        };
+            width,
+            height,
+        }
+    }
+
+    #[test]
+    fn a_facing_quad_lands_where_its_corners_project() {
+        let cam = facing(2.0, 200, 100);
         let tex = Texture::rgb(&RgbImage::from_pixel(100, 50, Rgb([200, 10, 10])));
         // A 1 m × 0.5 m quad centred on the optical axis.
         let quad = Quad {
@@ -425,15 +430,7 @@ mod tests {
     /// A white screen behind a pixel grid (period 1.6 texels, lines 0.3 deep), seen face on from
     /// `d` m: the gray levels of the middle 60 × 30 pixels.
     fn screen_through_glass(d: f64, point_sampled: bool) -> Vec<f64> {
-        let cam = Camera {
-            pos: [0.0, 0.0, -d],
-            yaw: 0.0,
-            pitch: 0.0,
-            roll: 0.0,
-            hfov: 1.2,
-            width: 400,
-            height: 300,
-        };
+        let cam = facing(d, 400, 300);
         let tex = Texture::rgb(&RgbImage::from_pixel(256, 160, Rgb([200, 200, 200])));
         let quad = Quad {
             origin: v3(-0.512, 0.32, 0.0),

@@ -131,8 +131,8 @@ pub struct NccTracker {
     close: CloseUp,
 }
 
-/// A place found during the hold-off after an exit is learnt as a look-alike only within this
-/// ratio of the exit box's width ([`NccTracker::hold_off`]).
+/// A place found during the hold-off after an exit is learnt as a look-alike only when it is at
+/// most this many times as wide as the exit box ([`NccTracker::hold_off`]).
 const EXIT_SIZE_RATIO: f32 = 1.5;
 
 /// Look-alikes learnt while tracking, at most.
@@ -194,12 +194,13 @@ impl NccTracker {
     }
 
     /// For the next `frames` frames, re-detections refuse places that neither overlap `exit`
-    /// nor lie within half its size of it, and learn those of about its size as look-alikes:
-    /// the target just left the view at `exit` and cannot be back elsewhere at once. A place
-    /// half again as large or small as `exit` is refused but not learnt: what looks like the
-    /// target at a size it did not have is no neighbour seen beside it (the neighbours of a row
-    /// of machines are at its distance), and is most often the target itself, come nearer
-    /// while the box that left had slid off it.
+    /// nor lie within half its size of it, and learn them as look-alikes: the target just left
+    /// the view at `exit` and cannot be back elsewhere at once. A place more than half again as
+    /// wide as `exit` is refused but not learnt: it is no part of what left, and no neighbour
+    /// seen beside it (the neighbours in a row of machines are at its distance); it is most
+    /// often the target itself, come nearer while the box that left had slid off onto a part of
+    /// it. Smaller places are learnt: a part of the target looks like the whole at a smaller
+    /// size, and must not be taken for it.
     pub fn hold_off(&mut self, frames: u32, exit: Rect) {
         self.hold_off = frames;
         self.exit = exit;
@@ -616,8 +617,7 @@ impl Tracker for NccTracker {
             let size = (self.exit.w * self.exit.h).max(1.0).sqrt();
             let away = (bx - ex).hypot(by - ey) > 0.5 * size && b.iou(&self.exit) < 0.1;
             if away {
-                let ratio = b.w / self.exit.w.max(1.0);
-                if (1.0 / EXIT_SIZE_RATIO..=EXIT_SIZE_RATIO).contains(&ratio) {
+                if b.w <= EXIT_SIZE_RATIO * self.exit.w {
                     self.learn_look_alike(frame, b);
                 }
                 return None;
@@ -1281,6 +1281,24 @@ mod tests {
             }
         }
         assert_eq!(found_at, Some(4), "found again at frame {found_at:?}");
+
+        // A place narrower than the box that left (a part of the target looks like the whole
+        // at a smaller size) is learnt as before, and refused after the hold-off too.
+        let mut t = NccTracker::new(NccConfig::default());
+        t.init(&set_up, Rect::new(200.0, 100.0, 80.0, 56.0));
+        t.hold_off(5, Rect::new(-100.0, 60.0, 240.0, 168.0));
+        let mut part = scene(480, 270, 300.0, 120.0, 80.0, 1.0);
+        for y in 120..176 {
+            for x in 300..380 {
+                part.data[y * 480 + x] += 0.25 * (x as f32 * 0.3).sin() * (y as f32 * 0.2).cos();
+            }
+        }
+        for i in 0..12u32 {
+            t.skip_frame();
+            if i % 4 == 0 {
+                assert!(t.redetect(&part).is_none(), "taken at frame {i}");
+            }
+        }
     }
 
     /// The camera pans: the target leaves through the left edge while a look-alike (the same
