@@ -131,8 +131,8 @@ pub struct NccTracker {
     close: CloseUp,
 }
 
-/// A place found during the hold-off after an exit is learnt as a look-alike only when it is at
-/// most this many times as wide as the exit box ([`NccTracker::hold_off`]).
+/// A place found during the hold-off after an exit is learnt as a look-alike only when its
+/// width is within this ratio of the exit box's ([`NccTracker::hold_off`]).
 const EXIT_SIZE_RATIO: f32 = 1.5;
 
 /// Look-alikes learnt while tracking, at most.
@@ -195,12 +195,13 @@ impl NccTracker {
 
     /// For the next `frames` frames, re-detections refuse places that neither overlap `exit`
     /// nor lie within half its size of it, and learn them as look-alikes: the target just left
-    /// the view at `exit` and cannot be back elsewhere at once. A place more than half again as
-    /// wide as `exit` is refused but not learnt: it is no part of what left, and no neighbour
-    /// seen beside it (the neighbours in a row of machines are at its distance); it is most
-    /// often the target itself, come nearer while the box that left had slid off onto a part of
-    /// it. Smaller places are learnt: a part of the target looks like the whole at a smaller
-    /// size, and must not be taken for it.
+    /// the view at `exit` and cannot be back elsewhere at once. A place half again as wide as
+    /// `exit`, or narrower than `exit` by as much, is refused but not learnt: it is no neighbour
+    /// seen beside what left (the neighbours in a row of machines are at its distance), and on
+    /// camera recordings it was most often the target itself, come nearer or seen whole again
+    /// while the box that left had slid off it. (A part of the target, which looks like the
+    /// whole at a smaller size, may then be taken after the hold-off; the pipeline's check of a
+    /// screen that looks unlike its template finds the whole again.)
     pub fn hold_off(&mut self, frames: u32, exit: Rect) {
         self.hold_off = frames;
         self.exit = exit;
@@ -617,7 +618,8 @@ impl Tracker for NccTracker {
             let size = (self.exit.w * self.exit.h).max(1.0).sqrt();
             let away = (bx - ex).hypot(by - ey) > 0.5 * size && b.iou(&self.exit) < 0.1;
             if away {
-                if b.w <= EXIT_SIZE_RATIO * self.exit.w {
+                let ratio = b.w / self.exit.w.max(1.0);
+                if (1.0 / EXIT_SIZE_RATIO..=EXIT_SIZE_RATIO).contains(&ratio) {
                     self.learn_look_alike(frame, b);
                 }
                 return None;
@@ -1282,11 +1284,11 @@ mod tests {
         }
         assert_eq!(found_at, Some(4), "found again at frame {found_at:?}");
 
-        // A place narrower than the box that left (a part of the target looks like the whole
-        // at a smaller size) is learnt as before, and refused after the hold-off too.
+        // A place about as wide as the box that left (a neighbour seen beside it) is learnt,
+        // and refused after the hold-off too.
         let mut t = NccTracker::new(NccConfig::default());
         t.init(&set_up, Rect::new(200.0, 100.0, 80.0, 56.0));
-        t.hold_off(5, Rect::new(-100.0, 60.0, 240.0, 168.0));
+        t.hold_off(5, Rect::new(-40.0, 60.0, 70.0, 49.0));
         let mut part = scene(480, 270, 300.0, 120.0, 80.0, 1.0);
         for y in 120..176 {
             for x in 300..380 {
