@@ -13,8 +13,9 @@ DIR=${TEND_BENCH_DIR:-/tmp/tend-bench-1080}
 cargo build --release -q -p skill
 TEND=target/release/tend
 if [ ! -f "$DIR/recording.mp4" ]; then
+    # The grid point-sampled, as this recording was made in sessions 5-17, so that figures compare.
     $TEND sim record --seed 7 --preset all --size 1920x1080 --seconds 40 --fps 30 --machines 4 \
-        --quality 80 --format mp4 --out "$DIR" >/dev/null
+        --quality 80 --format mp4 --point-sampled-grid --out "$DIR" >/dev/null
 fi
 speeds=()
 for i in 1 2 3; do
