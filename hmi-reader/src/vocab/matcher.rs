@@ -563,9 +563,10 @@ fn region_alarm(c: &mut Ctx<'_>, i: usize) -> bool {
 }
 
 /// Whether most words of a line are numbers or address words (`G01`, `X150.000`, `Z-3.613`,
-/// `N0420`): a listing or position line the OCR garbled past parsing (or that the camera's view
-/// put where the alarm line is expected), not an alarm message. Messages are words (`Joint 0
-/// following error`, `304 INVALID I, J, OR K IN G02 OR G03`).
+/// `N0420`), or words with a digit and at most two letters (`NM00`, `GN3`, `Y13.S35`,
+/// `X.30.654`: address words garbled): a listing or position line the OCR garbled past parsing
+/// (or that the camera's view put where the alarm line is expected), not an alarm message.
+/// Messages are words (`Joint 0 following error`, `304 INVALID I, J, OR K IN G02 OR G03`).
 fn looks_like_numbers(text: &str) -> bool {
     let words: Vec<&str> = text.split_whitespace().collect();
     let numeric = |w: &&&str| {
@@ -578,7 +579,11 @@ fn looks_like_numbers(text: &str) -> bool {
         body.starts_with(|ch: char| ch.is_ascii_digit())
             && body.chars().all(|ch| ch.is_ascii_digit() || ch == '.')
     };
-    words.len() >= 3 && 2 * words.iter().filter(numeric).count() > words.len()
+    let garbled = |w: &&&str| {
+        w.chars().any(|ch| ch.is_ascii_digit())
+            && w.chars().filter(char::is_ascii_alphabetic).count() <= 2
+    };
+    words.len() >= 3 && 2 * words.iter().filter(|w| numeric(w) || garbled(w)).count() > words.len()
 }
 
 /// On the program line: a program number (`O1234`) or a file name (`part.ngc`).

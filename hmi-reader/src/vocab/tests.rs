@@ -327,10 +327,13 @@ fn regions_say_what_a_line_is() {
             .any(|s| s.field == "alarm" && s.text == "MAGAZINE DOOR")
     );
     // A listing line garbled past parsing, where the alarm line is expected, is no alarm:
-    // its words are numbers and addresses.
+    // its words are numbers and addresses, some of them garbled (AXIS-like seed 31's listing
+    // at 5 px, read where the family guessed puts its alarm line: an ALARM invented).
     for listing in [
         "4 14410 G01 X150.000 Y20.927",
         "5 N5420.601 Z-3.613 fM25 Z<a",
+        "6: NM00 GN3 X.30.654 Y13.S35 A34.455",
+        "E: M00I OI X.18.654 Y13.131 H14.461",
     ] {
         let f = on_screen(
             "fanuc",
