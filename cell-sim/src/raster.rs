@@ -334,7 +334,7 @@ fn fill_span<const CH: usize, const GLASS: bool>(
                 // The pixel grid: dark lines over a fifth of each cell.
                 if glass.point_sampled {
                     let (gs, gt) = ((ss * glass_k) as i32 & 255, (tt * glass_k) as i32 & 255);
-                    if gs < 51 || gt < 51 {
+                    if gs < GRID_LINE_256 || gt < GRID_LINE_256 {
                         g = (g * grid_keep) >> 8;
                     }
                 } else {
@@ -362,8 +362,9 @@ fn fill_span<const CH: usize, const GLASS: bool>(
     }
 }
 
-/// Fraction of each grid cell that its line covers.
-const GRID_LINE: f32 = 51.0 / 256.0;
+/// Width of the grid's line in 256ths of a cell, and as a fraction of a cell.
+const GRID_LINE_256: i32 = 51;
+const GRID_LINE: f32 = GRID_LINE_256 as f32 / 256.0;
 
 /// Fraction of the texel interval `[x − w/2, x + w/2]` under the grid's lines (the first
 /// [`GRID_LINE`] of each cell of `pitch` texels); at `x` itself for a footprint under a

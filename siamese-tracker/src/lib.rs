@@ -179,8 +179,8 @@ pub trait Tracker: Send {
     /// A frame went by in which the tracker is neither updated nor asked to re-detect (a
     /// pipeline searches for a lost target only every few frames): it counts the frame, so
     /// that what is timed in frames (the hold-off after the target left the view, learnt
-    /// look-alikes) runs in frames of the video, not in calls. Idempotent with an `update` or
-    /// `redetect` of the same frame when called before them.
+    /// look-alikes) runs in frames of the video, not in calls. Call it instead of `update`,
+    /// once a frame; a `redetect` in the same frame after it does not count the frame again.
     fn skip_frame(&mut self);
     /// The state after the last call.
     fn state(&self) -> TrackState;
