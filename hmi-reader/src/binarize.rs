@@ -45,6 +45,38 @@ pub fn histogram(img: &GrayImage) -> [u64; 256] {
     h
 }
 
+/// The gray level behind the text of a line's box `(x, y, w, h)` in `img` (clipped to the
+/// image): the median of the larger of the box's two Otsu classes, since a line's text covers
+/// less of its box than the background does. A box with no pixels in the image gives 0.
+pub fn background_level(img: &GrayImage, x: u32, y: u32, w: u32, h: u32) -> u8 {
+    let (x1, y1) = (
+        x.saturating_add(w).min(img.width()),
+        y.saturating_add(h).min(img.height()),
+    );
+    let mut hist = [0u64; 256];
+    for yy in y.min(y1)..y1 {
+        for xx in x.min(x1)..x1 {
+            hist[usize::from(img.get_pixel(xx, yy).0[0])] += 1;
+        }
+    }
+    let t = usize::from(otsu_level(&hist));
+    let (dark, light) = hist.split_at(t + 1);
+    let (n_dark, n_light) = (dark.iter().sum::<u64>(), light.iter().sum::<u64>());
+    let (class, offset, n) = if n_light >= n_dark {
+        (light, t + 1, n_light)
+    } else {
+        (dark, 0, n_dark)
+    };
+    let mut seen = 0;
+    for (v, &c) in class.iter().enumerate() {
+        seen += c;
+        if seen * 2 > n {
+            return (v + offset) as u8;
+        }
+    }
+    0
+}
+
 /// Otsu's threshold of an image.
 pub fn otsu(img: &GrayImage) -> u8 {
     otsu_level(&histogram(img))
@@ -298,6 +330,25 @@ pub fn otsu_dark(img: &GrayImage) -> GrayImage {
 mod tests {
     use super::*;
     use image::Luma;
+
+    #[test]
+    fn the_background_is_the_larger_class_whatever_its_shade() {
+        // Dark text covering a third of a light bar, and light text on a dark one.
+        let mut img = GrayImage::from_pixel(30, 10, Luma([170]));
+        for x in 0..10 {
+            for y in 0..10 {
+                img.put_pixel(x, y, Luma([20]));
+            }
+        }
+        assert_eq!(background_level(&img, 0, 0, 30, 10), 170);
+        let inverse = invert(&img);
+        assert_eq!(background_level(&inverse, 0, 0, 30, 10), 255 - 170);
+        // Only the box counts: its left third alone is all text.
+        assert_eq!(background_level(&img, 0, 0, 10, 10), 20);
+        // A box reaching past the image is clipped; one outside it gives 0.
+        assert_eq!(background_level(&img, 20, 5, 50, 50), 170);
+        assert_eq!(background_level(&img, 40, 0, 5, 5), 0);
+    }
 
     /// The mask as first written: u64 window sums summed pixel by pixel, no row slices.
     fn reference_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage {

@@ -1,5 +1,6 @@
 //! The whole reading of a screen: rectify (photos) → gray → segment → recognise → lexicon.
 
+use crate::binarize::background_level;
 use crate::error::ReaderError;
 use crate::geometry::BBox;
 use crate::gray::to_gray;
@@ -28,6 +29,10 @@ pub struct TextLine {
     /// The recognised text when the lexicon changed it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub raw_text: Option<String>,
+    /// The gray level behind the text ([`crate::binarize::background_level`] of the box):
+    /// a listing marks the block being run by a bar of another shade behind it (AXIS).
+    #[serde(skip)]
+    pub background: u8,
 }
 
 /// What was read from one image.
@@ -316,6 +321,10 @@ impl Reader {
             })
             .collect();
         let mut lines = self.recognize_all(&crops, opts)?;
+        for l in &mut lines {
+            let [x, y, w, h] = l.bbox.rounded().map(|v| v.max(0) as u32);
+            l.background = background_level(&gray, x, y, w, h);
+        }
         lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         // Fields first, in the screen's own coordinates (where the vocabularies' regions are).
         let screen = BBox::new(0.0, 0.0, view.width() as f32, view.height() as f32);
@@ -340,11 +349,15 @@ impl Reader {
         // A crop holds the line with margins; its ink is about the height a cut line's box
         // would have (the margins the reader adds, MARGIN_V each side).
         let ink_h = img.height() as f32 / (1.0 + 2.0 * MARGIN_V);
+        let background = background_level(&gray, 0, 0, gray.width(), gray.height());
         let mut lines = self.recognize_all(&[(bbox, gray, ink_h)], opts)?;
-        lines.pop().ok_or_else(|| ReaderError::Image {
-            what: "line".into(),
-            detail: "nothing recognised".into(),
-        })
+        lines
+            .pop()
+            .map(|l| TextLine { background, ..l })
+            .ok_or_else(|| ReaderError::Image {
+                what: "line".into(),
+                detail: "nothing recognised".into(),
+            })
     }
 
     fn recognize_all(
@@ -392,6 +405,7 @@ impl Reader {
                 bbox: *bbox,
                 chars,
                 raw_text,
+                background: 0,
             })
         };
         if threads <= 1 {

@@ -123,6 +123,10 @@ pub struct Observation {
     pub fields: MachineFields,
     /// The text that produced the execution vote.
     pub lines: Vec<String>,
+    /// Whether the state word also names other kinds of stop and the frame found no block to
+    /// tell which ([`ScreenFields::ambiguous`]): the frame votes UNKNOWN unless other frames
+    /// found the block.
+    pub ambiguous: bool,
 }
 
 impl Observation {
@@ -135,6 +139,7 @@ impl Observation {
             confidence: 1.0,
             fields: MachineFields::default(),
             lines: Vec::new(),
+            ambiguous: false,
         }
     }
 
@@ -158,6 +163,7 @@ impl Observation {
             },
             fields: f.fields.clone(),
             lines,
+            ambiguous: f.ambiguous,
         }
     }
 }
@@ -175,7 +181,7 @@ pub struct Fuser {
     state: MachineState,
     seq: u64,
     /// The blocks found in the listing and the sequence numbers read in the header lately,
-    /// oldest first (see [`Fuser::commanded_at`]).
+    /// oldest first (see [`Fuser::block_at`]).
     blocks_seen: VecDeque<Sighting>,
 }
 
@@ -433,7 +439,8 @@ impl Fuser {
         None
     }
 
-    /// The program stop or end commanded by the block a machine stopped at time `t` stands at.
+    /// The block a machine stopped at time `t` stands at, as the program stop or end it
+    /// commands (`Some(None)`: a block that commands none), or `None` when no frame found it.
     /// A frame that read the block's number `n` in the header (but not the block in the
     /// listing) stands at that block: what the newest frame at most [`BLOCK_MEMORY_S`] from
     /// `t` that found a block of that number says (failing that, one a digit from it: an OCR
@@ -444,11 +451,11 @@ impl Fuser {
     /// machine run in between (that would be another stop), stands at the same block; what that
     /// block commands is then what its number's frames say, as above (after a reset the header
     /// shows another number under the same `****`, so the nearest frame, not the newest, is the
-    /// one at the same screen); `None` when that block commands none. A frame
+    /// one at the same screen). A frame
     /// that saw the machine run tells nothing about the block of a stop before or after it: the
     /// last frames before an M01 find the block before it, and the first ones after the machine
     /// resumes find the next one.
-    fn commanded_at(&self, t: f64, n: Option<u64>) -> Option<Execution> {
+    fn block_at(&self, t: f64, n: Option<u64>) -> Option<Option<Execution>> {
         let seen = &self.blocks_seen;
         if let Some(n) = n {
             let near = || {
@@ -465,7 +472,7 @@ impl Fuser {
                             .is_some_and(|m| hmi_reader::vocab::one_digit_apart(m, n))
                     })
                 })
-                .and_then(|s| s.commanded);
+                .map(|s| s.commanded);
         }
         // The first after `t` unless the machine was seen running first, and the newest at or
         // before `t` unless the machine was seen running since: the nearer of the two.
@@ -486,32 +493,33 @@ impl Fuser {
         };
         let s = nearest?;
         match s.number {
-            Some(m) => self.commanded_at(t, Some(m)),
-            None => s.commanded,
+            Some(m) => self.block_at(t, Some(m)),
+            None => Some(s.commanded),
         }
     }
 
     /// The state a frame votes for. A frame that read a generic stop (`STOP`, `****`) but did
     /// not find the block being run, or found it and misread its stop (`M30` as `MJ0`), votes
     /// for the kind of stop that block commands, as the frames that found it around it say
-    /// ([`Fuser::commanded_at`]; the matcher's `refine_by_block` does the same within one
+    /// ([`Fuser::block_at`]; the matcher's `refine_by_block` does the same within one
     /// frame: an optional stop at `M01`, a program stop at `M00`, the program's end at `M30`):
-    /// it does not contradict them, it only saw less.
+    /// it does not contradict them, it only saw less. An [ambiguous](Observation::ambiguous)
+    /// frame that no frame around it tells votes UNKNOWN: its word names a feed hold and every
+    /// program stop alike (AXIS's `Paused`).
     fn refined(&self, o: &Observation) -> Execution {
         use Execution as E;
         // A block found without its number (no header read) has nothing to look up.
         if o.fields.block.is_some() && o.fields.line_number.is_none() {
             return o.execution;
         }
-        match (
-            o.execution,
-            self.commanded_at(o.timestamp, o.fields.line_number),
-        ) {
+        let block = self.block_at(o.timestamp, o.fields.line_number);
+        match (o.execution, block.flatten()) {
             (
                 E::Stopped | E::Interrupted | E::FeedHold,
                 Some(k @ (E::OptionalStop | E::ProgramStopped)),
             )
             | (E::Stopped | E::Ready, Some(k @ E::ProgramCompleted)) => k,
+            _ if o.ambiguous && block.is_none() => E::Unknown,
             (e, _) => e,
         }
     }
@@ -642,6 +650,7 @@ mod tests {
             confidence: 0.9,
             fields: MachineFields::default(),
             lines: vec![format!("{e} line")],
+            ambiguous: false,
         }
     }
 
@@ -689,6 +698,41 @@ mod tests {
             _ => obs(i, Execution::Active),
         }));
         assert_eq!(states, vec![Execution::OptionalStop, Execution::Active]);
+    }
+
+    #[test]
+    fn a_pause_no_frame_found_the_block_of_is_unknown() {
+        use Execution::*;
+        // AXIS says `Paused` at a feed hold, an M00 and an M01; only the bar in its listing tells
+        // which. Frames that did not find the bar vote UNKNOWN unless one around them did.
+        let paused = |i: u64| Observation {
+            ambiguous: true,
+            ..obs(i, FeedHold)
+        };
+        let on_bar = |i: u64, e: Execution, n: u64, block: &str| {
+            let mut o = obs(i, e);
+            o.fields.line_number = Some(n);
+            o.fields.block = Some(block.into());
+            o
+        };
+        // No bar found: the state is not FEED_HOLD, and in time UNKNOWN.
+        let states = states_after_active((6..30).map(paused));
+        assert_eq!(states, vec![Unknown]);
+        // Two frames found the bar on a G01 block: a feed hold, at once.
+        let states = states_after_active((6..30).map(|i| match i {
+            8 | 14 => on_bar(i, FeedHold, 440, "N0440 G01 X103.035 Y85.539"),
+            _ => paused(i),
+        }));
+        assert_eq!(states, vec![FeedHold]);
+        // One found it on the M01: an optional stop.
+        let states = states_after_active((6..30).map(|i| match i {
+            8 => on_bar(i, OptionalStop, 435, "N0435 M01"),
+            _ => paused(i),
+        }));
+        assert_eq!(states, vec![OptionalStop]);
+        // A word that names one state only is taken without a block, as before.
+        let states = states_after_active((6..30).map(|i| obs(i, FeedHold)));
+        assert_eq!(states, vec![FeedHold]);
     }
 
     /// An observation that read the header's number `n` and, when `block` is given, found it.

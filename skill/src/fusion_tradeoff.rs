@@ -101,6 +101,7 @@ pub fn measure(cfg: FusionConfig, a: &Args) -> Outcome {
                     confidence: rng.random_range(0.6..1.0),
                     fields: MachineFields::default(),
                     lines: Vec::new(),
+                    ambiguous: false,
                 }
             };
             seen.push(obs.execution);

@@ -66,6 +66,10 @@ pub struct FrameReading {
     /// Why it is UNKNOWN, when it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unknown_because: Option<String>,
+    /// Whether its state word also names other kinds of stop and the frame found no block to
+    /// tell which (AXIS's `Paused`): fusion counts it UNKNOWN unless frames around it did.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub ambiguous: bool,
     /// The frame region that was read (the tracked screen box with its margin), `[x, y, w,
     /// h]` in frame pixels: a line missing from `lines` may simply lie outside it.
     pub region: [f32; 4],
@@ -734,6 +738,7 @@ fn read_loop(
                                     execution: reading.fields.execution,
                                     confidence: reading.fields.confidence,
                                     unknown_because: reading.fields.unknown_because.clone(),
+                                    ambiguous: reading.fields.ambiguous,
                                     region: [
                                         offset.0,
                                         offset.1,

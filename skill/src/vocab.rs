@@ -61,6 +61,9 @@ pub fn fields_json(f: &ScreenFields) -> Value {
     if let Some(why) = &f.unknown_because {
         v["unknown_because"] = json!(why);
     }
+    if f.ambiguous {
+        v["ambiguous"] = json!(true);
+    }
     v
 }
 

@@ -77,6 +77,12 @@ pub struct ScreenFields {
     /// Why the state is UNKNOWN, when it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unknown_because: Option<String>,
+    /// Whether the state's word names other states too, which only the block being run tells
+    /// apart, and no block was found (AXIS's `Paused` shows at a feed hold, an M00 and an M01
+    /// alike, `Idle` when ready and at the program's end): `execution` is then what the word
+    /// names when the block commands no stop, and other frames may tell the kind.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub ambiguous: bool,
 }
 
 impl Default for ScreenFields {
@@ -90,6 +96,7 @@ impl Default for ScreenFields {
             sources: Vec::new(),
             gcode: Vec::new(),
             unknown_because: None,
+            ambiguous: false,
         }
     }
 }
@@ -179,10 +186,7 @@ fn region_of(line: &TextLine, screen: Option<BBox>, v: &Vocabulary) -> Option<Re
 /// M, N or T word, an O-word, a macro or an assignment, or two or more words.
 fn as_block(text: &str, o: &MatchOptions) -> Option<Repair> {
     let t = text.trim();
-    let body = match t.split_once(": ") {
-        Some((n, rest)) if !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()) => rest,
-        _ => t,
-    };
+    let body = after_listing_number(t).unwrap_or(t);
     let r = gcode::repair(body)?;
     let words = r.block.words().count();
     let strong = r.block.items.iter().any(|i| match i {
@@ -191,6 +195,14 @@ fn as_block(text: &str, o: &MatchOptions) -> Option<Repair> {
         Item::Comment(_) => false,
     });
     (r.score >= o.min_block_score && (strong || words >= 2)).then_some(r)
+}
+
+/// The text after a listing's line number (`12: N10 G1 ...` in AXIS), when it has one.
+fn after_listing_number(text: &str) -> Option<&str> {
+    match text.split_once(": ") {
+        Some((n, rest)) if !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()) => Some(rest),
+        _ => None,
+    }
 }
 
 fn tokens(text: &str) -> Vec<String> {
@@ -364,10 +376,29 @@ fn read_with(
         current = Some((program_end_or_stop(&g.repair.block), line, score));
         c.source("block", line, score);
     }
+    // No header named it: the listed block that a bar of another shade marks (AXIS).
+    if current.is_none()
+        && v.marked_listing
+        && let Some(g) = marked_block(lines, &c.out.gcode)
+    {
+        c.out.fields.line_number = g.repair.block.line_number();
+        c.out.fields.block = Some(g.repair.text.clone());
+        let (line, score) = (g.line, g.repair.score);
+        current = Some((program_end_or_stop(&g.repair.block), line, score));
+        c.source("block", line, score);
+    }
     decide(&mut c);
     if let Some((Some(m), line, score)) = current {
         refine_by_block(&mut c, m, line, score);
     }
+    // Where the listing's bar is what tells a feed hold from the stops and a ready machine from
+    // the program's end, a frame without it does not know which.
+    c.out.ambiguous = v.marked_listing
+        && current.is_none()
+        && matches!(
+            c.out.execution,
+            Execution::FeedHold | Execution::Stopped | Execution::Interrupted | Execution::Ready
+        );
     let markers = marker_hits(lines, v, o);
     (c.fit + 2.0 * markers as f32, c.out)
 }
@@ -858,6 +889,55 @@ fn listed_block(gcode: &[GcodeLine], n: u64) -> Option<(&GcodeLine, bool)> {
     let mut near = numbered().filter(|&(_, m)| one_digit_apart(m, n));
     match (near.next(), near.next()) {
         (Some((g, _)), None) => Some((g, false)),
+        _ => None,
+    }
+}
+
+/// Gray levels by which the bar behind a listing's marked line must differ from the background
+/// of the other listed lines (AXIS marks the block being run with a light blue bar, 255 → about
+/// 170 in gray on a screenshot and 40 or more through a camera), and how far those may spread.
+const MARK_CONTRAST: i32 = 30;
+const MARK_SPREAD: i32 = 15;
+/// The gray level a listing's background must reach for its bar to be told: on a dark screen
+/// light text blurs over most of a small line's box, and the box's larger class is then the
+/// text (a camera's frame of a Haas listing gives its cyan current line a "background" 40
+/// levels above the others').
+const MARK_LIGHT: i32 = 128;
+
+/// The block a listing marks as the one being run: among listed blocks standing in one column
+/// (left edges within a line's height of each other), the only one whose background differs
+/// from theirs by [`MARK_CONTRAST`] or more, where they agree within [`MARK_SPREAD`] and are
+/// light ([`MARK_LIGHT`]); of two blocks of two shades either could be the marked one, so
+/// neither is taken. The marked one must read as a listing's line, with its number (`3: `) or
+/// a sequence number (`N0435`): a fragment (`M0` of a word cut in two) tells nothing.
+fn marked_block<'a>(lines: &[TextLine], gcode: &'a [GcodeLine]) -> Option<&'a GcodeLine> {
+    let bg = |g: &GcodeLine| i32::from(lines[g.line].background);
+    let listed = |g: &GcodeLine| {
+        g.repair.block.line_number().is_some()
+            || after_listing_number(lines[g.line].text.trim()).is_some()
+    };
+    let column = |a: &GcodeLine, b: &GcodeLine| {
+        let (a, b) = (&lines[a.line].bbox, &lines[b.line].bbox);
+        (a.x - b.x).abs() <= a.h.max(b.h)
+    };
+    let mut marked = gcode.iter().filter(|g| {
+        let mut others: Vec<i32> = gcode
+            .iter()
+            .filter(|o| o.line != g.line && column(g, o))
+            .map(bg)
+            .collect();
+        if others.is_empty() {
+            return false;
+        }
+        others.sort_unstable();
+        let median = others[others.len() / 2];
+        listed(g)
+            && median >= MARK_LIGHT
+            && others.iter().all(|&b| (b - median).abs() <= MARK_SPREAD)
+            && (bg(g) - median).abs() >= MARK_CONTRAST
+    });
+    match (marked.next(), marked.next()) {
+        (Some(g), None) => Some(g),
         _ => None,
     }
 }

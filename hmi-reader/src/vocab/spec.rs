@@ -81,6 +81,7 @@ struct Raw {
     markers: Vec<String>,
     #[serde(default)]
     ignore: Vec<String>,
+    marked_listing: Option<bool>,
     #[serde(default)]
     execution: BTreeMap<String, Vec<String>>,
     #[serde(default)]
@@ -116,6 +117,10 @@ pub struct Vocabulary {
     pub markers: Vec<String>,
     /// Phrases that look like states but are not (button labels such as `ESTOP RESET`).
     pub ignore: Vec<String>,
+    /// Whether the program listing marks the block being run by a bar of another shade behind
+    /// it (AXIS): the screen's only sign of which block that is where no header shows its
+    /// sequence number.
+    pub marked_listing: bool,
     /// Phrases of each execution state.
     pub execution: Vec<(Execution, Vec<String>)>,
     /// Phrases of each controller mode.
@@ -256,6 +261,7 @@ impl Vocabulary {
             name: raw.name.unwrap_or_default(),
             markers: raw.markers,
             ignore: raw.ignore,
+            marked_listing: raw.marked_listing.unwrap_or(false),
             execution,
             mode,
             labels,
@@ -272,7 +278,7 @@ impl Vocabulary {
     }
 
     /// Adds another vocabulary's words (a user's table) to this one. The family and name stay;
-    /// `numeric_codes` is switched on when the other one asks for it.
+    /// `numeric_codes` and `marked_listing` are switched on when the other one asks for them.
     pub fn extend(&mut self, other: Vocabulary) {
         fn merge<K: PartialEq>(into: &mut Vec<(K, Vec<String>)>, from: Vec<(K, Vec<String>)>) {
             for (k, words) in from {
@@ -290,6 +296,7 @@ impl Vocabulary {
         self.alarm_prefixes.extend(other.alarm_prefixes);
         self.alarm_texts.extend(other.alarm_texts);
         self.numeric_alarm_codes |= other.numeric_alarm_codes;
+        self.marked_listing |= other.marked_listing;
         // A user's region replaces the bundled one of the same name.
         for (r, b) in other.regions {
             self.regions.retain(|(x, _)| *x != r);
@@ -375,6 +382,7 @@ mod tests {
         let mut v = Vocabulary::bundled("haas").unwrap();
         let user: toml::Value = toml::from_str(
             r#"
+            marked_listing = true
             [execution]
             ACTIVE = ["ZYKLUS LAEUFT"]
             [labels]
@@ -394,5 +402,14 @@ mod tests {
                 && active.contains(&"ZYKLUS LAEUFT".to_string())
         );
         assert_eq!(v.family, "haas");
+        // Only LinuxCNC's listing marks the block being run by a bar; a user can say theirs does.
+        assert!(v.marked_listing);
+        let marked: Vec<String> = Vocabulary::all_bundled()
+            .unwrap()
+            .into_iter()
+            .filter(|v| v.marked_listing)
+            .map(|v| v.family)
+            .collect();
+        assert_eq!(marked, ["linuxcnc"]);
     }
 }

@@ -11,6 +11,7 @@ fn line(text: &str, x: f32, y: f32, confidence: f32) -> TextLine {
         bbox: BBox::new(x, y, 12.0 * text.len() as f32, 20.0),
         chars: Vec::new(),
         raw_text: None,
+        background: 255,
     }
 }
 
@@ -247,6 +248,144 @@ fn the_block_being_run_tells_the_kinds_of_stop_apart() {
     // Without a sequence number the block being run is not known: the state word stands.
     let f = read("fanuc", &["N0435 M01 ;", "MEM STOP *** ***"]);
     assert_eq!(f.execution, Execution::Stopped);
+}
+
+#[test]
+fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
+    // AXIS shows no sequence number; the block being run is the listed line on a bar of another
+    // shade. Lines as a camera frame read them (a listing 12 px apart, the status word below).
+    let axis_as = |family: &str, marks: &[(usize, u8)], status: &str, fragment: bool| {
+        let listing = [
+            "1: N0420 G01 Z-3.813 F825",
+            "2: N0430 G01 X150.800 Y56.821",
+            "3: N0435 M01",
+            "4: N0440 G03 X150.000 Y80.024 R38.283",
+            "5: N0525 M30",
+            "6: N0530 G01 X128.903 Y76.609",
+        ];
+        let mut lines: Vec<TextLine> = listing
+            .iter()
+            .enumerate()
+            .map(|(i, t)| TextLine {
+                // Through a camera the white behind the listing varies by a few levels.
+                background: 236 + (i as u8 * 3) % 7,
+                ..line(t, 95.0 + (i % 2) as f32, 343.0 + 12.0 * i as f32, 0.9)
+            })
+            .collect();
+        for &(i, bg) in marks {
+            lines[i].background = bg;
+            if fragment {
+                // What is left of a line cut in two: no listing number, no sequence number.
+                lines[i].text = "M01".into();
+            }
+        }
+        lines.push(line(status, 95.0, 441.0, 0.9));
+        read_fields(
+            &lines,
+            &[Vocabulary::bundled(family).unwrap()],
+            &MatchOptions::default(),
+        )
+    };
+    let axis = |marks: &[(usize, u8)], status: &str| axis_as("linuxcnc", marks, status, false);
+    let f = axis(&[(2, 190)], "Paused");
+    assert_eq!(f.execution, Execution::OptionalStop);
+    assert_eq!(f.fields.block.as_deref(), Some("N0435 M01"));
+    assert_eq!(f.fields.line_number, Some(435));
+    assert_eq!(
+        axis(&[(4, 170)], "Idle").execution,
+        Execution::ProgramCompleted
+    );
+    // A bar at a block that commands no stop: a feed hold there, and the block is known.
+    let f = axis(&[(3, 175)], "Paused");
+    assert_eq!(f.execution, Execution::FeedHold);
+    assert_eq!(f.fields.line_number, Some(440));
+    assert!(!f.ambiguous);
+    // Without the bar, `Paused` and `Idle` do not tell which stop it is; `Running` does.
+    assert!(axis(&[], "Paused").ambiguous);
+    assert!(axis(&[], "Idle").ambiguous);
+    assert!(!axis(&[], "Running").ambiguous);
+    assert!(!axis(&[(4, 170)], "Idle").ambiguous);
+    // Fanuc's header is what tells its stops; a frame that missed it is not flagged.
+    assert!(!axis_as("fanuc", &[], "STOP", false).ambiguous);
+    // No bar, a bar too faint to tell from the listing's own shading, two bars, a listing
+    // whose shading varies almost as much as the bar (glare over one line): no block.
+    for marks in [
+        &[][..],
+        &[(2, 220)],
+        &[(2, 190), (4, 190)],
+        &[(2, 190), (5, 215)],
+    ] {
+        let f = axis(marks, "Paused");
+        assert_eq!(f.execution, Execution::FeedHold, "{marks:?}");
+        assert_eq!(f.fields.block, None, "{marks:?}");
+    }
+    // A dark listing (light text blurred over most of a small box) tells no bar.
+    let mut dark: Vec<TextLine> = ["1: N0430 G01 X150.8", "2: N0435 M01", "3: N0440 G01 Y80.0"]
+        .iter()
+        .enumerate()
+        .map(|(i, t)| TextLine {
+            background: if i == 1 { 85 } else { 40 },
+            ..line(t, 95.0, 343.0 + 12.0 * i as f32, 0.9)
+        })
+        .collect();
+    dark.push(line("Paused", 95.0, 441.0, 0.9));
+    let f = read_fields(
+        &dark,
+        &[Vocabulary::bundled("linuxcnc").unwrap()],
+        &MatchOptions::default(),
+    );
+    assert_eq!((f.execution, f.fields.block), (Execution::FeedHold, None));
+    // A fragment on the bar, or a family whose listing marks its block otherwise (Fanuc by its
+    // header and colour): no block.
+    assert_eq!(
+        axis_as("linuxcnc", &[(2, 190)], "Paused", true)
+            .fields
+            .block,
+        None
+    );
+    assert_eq!(
+        axis_as("fanuc", &[(2, 190)], "STOP", false).fields.block,
+        None
+    );
+    // Two listed blocks of two shades: either could be the one on the bar.
+    let two: Vec<TextLine> = [("1: N0430 G01 X150.8", 240), ("2: N0435 M01", 190)]
+        .iter()
+        .enumerate()
+        .map(|(i, (t, bg))| TextLine {
+            background: *bg,
+            ..line(t, 95.0, 343.0 + 12.0 * i as f32, 0.9)
+        })
+        .chain([line("Paused", 95.0, 441.0, 0.9)])
+        .collect();
+    let f = read_fields(
+        &two,
+        &[Vocabulary::bundled("linuxcnc").unwrap()],
+        &MatchOptions::default(),
+    );
+    assert_eq!(f.fields.block, None);
+    // A block of another shade that stands apart from the listing (an MDI line in its own
+    // panel) marks nothing.
+    let mut lines = vec![TextLine {
+        background: 120,
+        ..line("N0435 M01", 600.0, 100.0, 0.9)
+    }];
+    for (i, t) in ["N0420 G01 Z-3.8", "N0430 G01 X150.8", "N0440 G01 Y80.0"]
+        .iter()
+        .enumerate()
+    {
+        lines.push(TextLine {
+            background: 240,
+            ..line(t, 95.0, 343.0 + 12.0 * i as f32, 0.9)
+        });
+    }
+    lines.push(line("Paused", 95.0, 441.0, 0.9));
+    let f = read_fields(
+        &lines,
+        &[Vocabulary::bundled("linuxcnc").unwrap()],
+        &MatchOptions::default(),
+    );
+    assert_eq!(f.execution, Execution::FeedHold);
+    assert_eq!(f.fields.block, None);
 }
 
 #[test]
