@@ -451,10 +451,9 @@ impl Fuser {
     /// machine run in between (that would be another stop), stands at the same block; what that
     /// block commands is then what its number's frames say, as above (after a reset the header
     /// shows another number under the same `****`, so the nearest frame, not the newest, is the
-    /// one at the same screen). A frame
-    /// that saw the machine run tells nothing about the block of a stop before or after it: the
-    /// last frames before an M01 find the block before it, and the first ones after the machine
-    /// resumes find the next one.
+    /// one at the same screen). A frame that saw the machine run tells nothing about the block
+    /// of a stop before or after it: the last frames before an M01 find the block before it,
+    /// and the first ones after the machine resumes find the next one.
     fn block_at(&self, t: f64, n: Option<u64>) -> Option<Option<Execution>> {
         let seen = &self.blocks_seen;
         if let Some(n) = n {
