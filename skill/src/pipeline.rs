@@ -70,6 +70,10 @@ pub struct FrameReading {
     /// tell which (AXIS's `Paused`): fusion counts it UNKNOWN unless frames around it did.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub ambiguous: bool,
+    /// The block being run, when this frame found it (by the header's sequence number or the
+    /// listing's bar): what tells the kinds of stop apart.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub block: Option<String>,
     /// The frame region that was read (the tracked screen box with its margin), `[x, y, w,
     /// h]` in frame pixels: a line missing from `lines` may simply lie outside it.
     pub region: [f32; 4],
@@ -739,6 +743,7 @@ fn read_loop(
                                     confidence: reading.fields.confidence,
                                     unknown_because: reading.fields.unknown_because.clone(),
                                     ambiguous: reading.fields.ambiguous,
+                                    block: reading.fields.fields.block.clone(),
                                     region: [
                                         offset.0,
                                         offset.1,
