@@ -137,3 +137,55 @@ fn the_number_in_a_sparse_dashed_title_bar_is_read() {
     );
     assert!(texts.iter().any(|t| t.starts_with("O6285 N")), "{texts:?}");
 }
+
+/// An AXIS-like screen as `cell-sim` draws it, read whole: the bar behind the listing's current
+/// line tells the block being run, so `Paused` at an M01 is an optional stop and at a G01 a
+/// feed hold; the same screen read with a family that reads no bars knows no block.
+#[test]
+fn an_axis_screen_tells_its_stop_by_the_bar_in_its_listing() {
+    use hmi_reader::vocab::Vocabulary;
+    use hmi_reader::{ReadOptions, Reader};
+    use machine_state::Execution;
+    let reader = Reader::bundled().unwrap();
+    let program: Vec<String> = [
+        "N0420 G01 Z-3.813 F825",
+        "N0430 G01 X150.800 Y56.821",
+        "N0435 M01",
+        "N0440 G03 X150.000 Y80.024 R38.283",
+        "N0450 G01 X137.230 Y81.124",
+        "N0460 G01 X128.903 Y76.609",
+        "N0470 G01 X158.000 Y84.669",
+    ]
+    .map(String::from)
+    .to_vec();
+    let read = |current: usize, family: &str| {
+        let mut rng = ChaCha8Rng::seed_from_u64(19);
+        let content = ScreenContent {
+            status: "Paused".into(),
+            alarm: None,
+            program: program.clone(),
+            current,
+            positions: vec![('X', 150.8), ('Y', 56.821), ('Z', -3.813)],
+            feed: 0.0,
+            spindle: 0.0,
+            program_number: None,
+            sequence_number: None,
+            part_count: None,
+        };
+        let s = render_screen(ScreenStyle::AxisLike, 1280, 800, &content, &mut rng).unwrap();
+        let opts = ReadOptions {
+            vocabularies: vec![Vocabulary::bundled(family).unwrap()],
+            ..ReadOptions::default()
+        };
+        reader.read_screen(&s.image, &opts).unwrap().fields
+    };
+    let f = read(2, "linuxcnc");
+    assert_eq!(f.execution, Execution::OptionalStop, "{f:?}");
+    assert_eq!(f.fields.block.as_deref(), Some("N0435 M01"));
+    let f = read(3, "linuxcnc");
+    assert_eq!(f.execution, Execution::FeedHold, "{f:?}");
+    assert_eq!(f.fields.line_number, Some(440));
+    assert!(!f.ambiguous);
+    let f = read(2, "fanuc");
+    assert_eq!(f.fields.block, None, "{f:?}");
+}
