@@ -16,6 +16,9 @@
 //! 4. A leaf far taller and wider than the screen's lines that is text, or too sparse to be text
 //!    (a title or highlight bar whose moiré-broken edges glued its fields together, or filled its
 //!    rows with dashes), is cut again at a higher ink contrast, which leaves only its words.
+//! 5. A leaf too sparse to be text and far taller and wider than the screen's lines that the
+//!    higher contrast does not part (a status line glued to the outlines of soft keys below it)
+//!    is cut again without its outlines: the tall, sparse ink components in it.
 
 use crate::binarize::local_contrast_mask;
 use crate::geometry::{BBox, PixRect};
@@ -251,7 +254,14 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
             // A bar whose dashed edges fill its rows is too sparse to be text, and its words
             // would be dropped with it.
             Some(&line_h) if leaf.is_text || features.density < opts.min_density => {
-                match recut_at_higher_contrast(gray, params, r, features.density, opts, line_h) {
+                let parts =
+                    recut_at_higher_contrast(gray, params, r, features.density, opts, line_h)
+                        .or_else(|| {
+                            (!leaf.is_text)
+                                .then(|| recut_without_frames(&mask, r, opts, line_h))
+                                .flatten()
+                        });
+                match parts {
                     Some(parts) => out.extend(parts),
                     None => out.push(leaf),
                 }
@@ -338,6 +348,95 @@ fn recut_at_higher_contrast(
         }
     }
     None
+}
+
+/// Ink density under which an ink component taller than a line is a frame (an outline).
+const FRAME_DENSITY: f32 = 0.25;
+
+/// The text lines of a leaf too sparse to be text and much taller than the screen's lines
+/// (at least 1.6 line heights high and 8 wide), cut again once the frames in it are cleared:
+/// the 8-connected ink components more than 1.5 line heights high whose ink fills under
+/// [`FRAME_DENSITY`] of their box (outlines). A status line just above a row of soft keys cut
+/// by the view's edge shares rows with the keys' slanted tops (in steps too short to clear as
+/// rules) and columns with their labels, so neither projection parts it from them; apart from
+/// their outlines it stands alone. The text leaves at most 1.3 line heights high replace the leaf; `None` when it
+/// is no such leaf, has no frame, or leaves no such text.
+fn recut_without_frames(
+    mask: &GrayImage,
+    r: PixRect,
+    opts: &SegmentOptions,
+    line_h: u32,
+) -> Option<Vec<Leaf>> {
+    if (r.h() as f32) < 1.6 * line_h as f32 || r.w() < 8 * line_h {
+        return None;
+    }
+    let (w, h) = (r.w() as usize, r.h() as usize);
+    let mut sub = image::imageops::crop_imm(mask, r.x0, r.y0, r.w(), r.h()).to_image();
+    let raw: &mut [u8] = sub.as_mut();
+    let mut seen = vec![false; w * h];
+    let mut cleared = false;
+    let frame_h = 1.5 * line_h as f32;
+    for start in 0..w * h {
+        if raw[start] == 0 || seen[start] {
+            continue;
+        }
+        // One component, by a flood fill over its 8 neighbours.
+        let mut stack = vec![start];
+        let mut pixels = Vec::new();
+        seen[start] = true;
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        while let Some(i) = stack.pop() {
+            pixels.push(i);
+            let (x, y) = (i % w, i / w);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            for ny in y.saturating_sub(1)..(y + 2).min(h) {
+                for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                    let j = ny * w + nx;
+                    if raw[j] != 0 && !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        let (cw, ch) = (x1 - x0 + 1, y1 - y0 + 1);
+        if ch as f32 > frame_h && (pixels.len() as f32) < FRAME_DENSITY * (cw * ch) as f32 {
+            for i in pixels {
+                raw[i] = 0;
+            }
+            cleared = true;
+        }
+    }
+    if !cleared {
+        return None;
+    }
+    let mut pieces = Vec::new();
+    let whole = PixRect {
+        x0: 0,
+        y0: 0,
+        x1: r.w(),
+        y1: r.h(),
+    };
+    cut(&sub, whole, opts, line_h, 0, &mut pieces);
+    let parts: Vec<Leaf> = pieces
+        .into_iter()
+        .filter_map(|p| {
+            let features = features(&sub, p);
+            (is_text(&features, opts) && features.height as f32 <= 1.3 * line_h as f32).then(|| {
+                Leaf {
+                    bbox: BBox::new(
+                        (p.x0 + r.x0) as f32,
+                        (p.y0 + r.y0) as f32,
+                        p.w() as f32,
+                        p.h() as f32,
+                    ),
+                    features,
+                    is_text: true,
+                }
+            })
+        })
+        .collect();
+    (!parts.is_empty()).then_some(parts)
 }
 
 /// Sorts leaves into reading order: rows top to bottom (a leaf joins the current row when its
@@ -747,6 +846,45 @@ mod tests {
                 "{l:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_status_line_over_soft_keys_cut_by_the_view_is_found() {
+        // A dark screen whose status line sits just above a row of soft keys, as a camera
+        // sees it near the frame's bottom edge: the keys' tops slant up to the right into the
+        // status line's rows, their sides run off the image, and the status line spans the
+        // gaps between keys, so neither projection parts it from them.
+        let mut img = blank(400, 112, 20);
+        for row in 0..3 {
+            fake_text(&mut img, 20, 10 + row * 20, 20, 10, 220);
+        }
+        fake_text(&mut img, 20, 80, 30, 10, 220);
+        for (k, top) in [96u32, 95, 91, 88].into_iter().enumerate() {
+            // The top in steps of 20 px, each a row higher: too short to clear as rules.
+            let x0 = 10 + 95 * k as u32;
+            let y_at = |x: u32| top - (x - x0) / 20;
+            for x in x0..x0 + 86 {
+                img.put_pixel(x, y_at(x), Luma([200]));
+            }
+            for y in y_at(x0)..112 {
+                img.put_pixel(x0, y, Luma([200]));
+            }
+            for y in y_at(x0 + 85)..112 {
+                img.put_pixel(x0 + 85, y, Luma([200]));
+            }
+            // The key's label, close under its top.
+            fake_text(&mut img, x0 + 10, top + 3, 4, 8, 220);
+        }
+        let lines = segment_lines(&img, &SegmentOptions::default());
+        assert!(
+            lines.iter().any(|l| (l.x - 20.0).abs() <= 1.0
+                && (l.y - 80.0).abs() <= 1.0
+                && (178.0..=182.0).contains(&l.w)
+                && (9.0..=11.0).contains(&l.h)),
+            "{lines:?}"
+        );
+        // No key's outline is taken for a line.
+        assert!(lines.iter().all(|l| l.h <= 15.0), "{lines:?}");
     }
 
     #[test]
