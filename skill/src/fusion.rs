@@ -49,9 +49,9 @@ pub struct FusionConfig {
     pub min_votes_unsure: usize,
     /// How many times the weight of any rival a new state must hold (≥ 1).
     pub lead: f32,
-    /// Frames a new machine state needs when the current state has not been read once in a
-    /// full window: the old state's absence is evidence too, so the switch can come sooner.
-    /// At most `min_votes`.
+    /// Frames a new machine state needs, in a full window, when no other state has been read
+    /// since the new state's first vote (one more for each frame that read one since): the old
+    /// state's absence is evidence too, so the switch can come sooner. At most `min_votes`.
     pub min_votes_absent: usize,
 }
 
@@ -394,10 +394,10 @@ impl Fuser {
     /// against it).
     fn winner(&self) -> Option<(Execution, f32)> {
         let total: f32 = self.window.iter().map(|o| o.confidence.max(1e-3)).sum();
+        let votes: Vec<Execution> = self.window.iter().map(|o| self.refined(o)).collect();
         let mut tally: Vec<(Execution, f32, usize)> = Vec::new();
-        for o in &self.window {
+        for (o, &e) in self.window.iter().zip(&votes) {
             let w = o.confidence.max(1e-3);
-            let e = self.refined(o);
             match tally.iter_mut().find(|t| t.0 == e) {
                 Some(t) => {
                     t.1 += w;
@@ -407,17 +407,24 @@ impl Fuser {
             }
         }
         tally.sort_by(|a, b| b.1.total_cmp(&a.1));
-        // A full window in which the current state is rarely read: a rival needs fewer frames,
-        // `min_votes_absent` plus one for each frame of the current state.
+        // A full window in which no other state is read since a rival's first vote: the rival
+        // needs fewer frames, `min_votes_absent` plus one for each frame from its first vote on
+        // that read another state (an alarm line that blinks is read one frame in three, and
+        // the frames between read no state: the running state is not read either).
         let min_votes = self.scaled(self.cfg.min_votes, 3);
-        let need = if self.window_full() {
-            let current = tally
-                .iter()
-                .find(|t| t.0 == self.state.execution)
-                .map_or(0, |t| t.2);
-            min_votes.min(self.scaled(self.cfg.min_votes_absent, 3) + current)
-        } else {
-            min_votes
+        let full = self.window_full();
+        let absent = self.scaled(self.cfg.min_votes_absent, 3);
+        let need = |rival: Execution| {
+            if !full {
+                return min_votes;
+            }
+            let others = votes.iter().position(|&v| v == rival).map_or(0, |first| {
+                votes[first..]
+                    .iter()
+                    .filter(|&&v| v != rival && v.is_known())
+                    .count()
+            });
+            min_votes.min(absent + others)
         };
         let min_votes_unsure = self.scaled(self.cfg.min_votes_unsure, 4);
         let leads = |i: usize, among: &dyn Fn(Execution) -> bool| {
@@ -428,7 +435,7 @@ impl Fuser {
         };
         for (i, &(e, w, n)) in tally.iter().enumerate() {
             let ok = if e.is_known() {
-                n >= need && leads(i, &|x| x.is_known())
+                n >= need(e) && leads(i, &|x| x.is_known())
             } else {
                 n >= min_votes_unsure && leads(i, &|_| true)
             };
@@ -1029,6 +1036,38 @@ mod tests {
             .filter_map(|(i, e)| f.push(obs(i, e)))
             .collect();
         assert!(ev.is_empty(), "{ev:?}");
+    }
+
+    #[test]
+    fn a_blinking_alarm_wins_once_the_running_state_is_no_longer_read() {
+        use Execution::*;
+        // An alarm line that blinks is read one frame in three or four, and the frames between
+        // name no state. The window still holds two running frames from before the alarm, but
+        // none since its first reading: the third reading of the alarm wins.
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 10, Active);
+        let frames = [
+            Alarm, Unknown, Unknown, Alarm, Unknown, Unknown, Unknown, Alarm,
+        ];
+        let ev: Vec<(u64, Execution)> = (10..)
+            .zip(frames)
+            .filter_map(|(i, e)| f.push(obs(i, e)).map(|ev| (i, ev.state.execution)))
+            .collect();
+        assert_eq!(ev, vec![(17, Alarm)]);
+        // Running frames, or a stray other state, read between the alarm's readings hold the
+        // running state longer.
+        for between in [Active, Ready] {
+            let mut f = Fuser::new(FusionConfig::default());
+            feed(&mut f, 0, 10, Active);
+            let frames = [
+                Alarm, Unknown, between, Alarm, Unknown, Unknown, Unknown, Alarm,
+            ];
+            let ev: Vec<_> = (10..)
+                .zip(frames)
+                .filter_map(|(i, e)| f.push(obs(i, e)))
+                .collect();
+            assert!(ev.is_empty(), "{between}: {ev:?}");
+        }
     }
 
     #[test]
