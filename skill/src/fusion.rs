@@ -1026,16 +1026,21 @@ mod tests {
         assert_eq!(ev[0].state.execution, FeedHold);
         assert_eq!(ev[0].state.evidence.frames, vec![11, 14, 20]);
         // The same three frames with the current state read twice in the window: no change.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 10, Active);
-        let frames = [
+        let ev = changes_after_ten_active(&[
             FeedHold, Active, Unknown, FeedHold, Unknown, Active, FeedHold, Unknown,
-        ];
-        let ev: Vec<_> = (10..)
-            .zip(frames)
-            .filter_map(|(i, e)| f.push(obs(i, e)))
-            .collect();
+        ]);
         assert!(ev.is_empty(), "{ev:?}");
+    }
+
+    /// The frame and the state of each change when `frames` follow ten ACTIVE ones (numbered
+    /// from 10).
+    fn changes_after_ten_active(frames: &[Execution]) -> Vec<(u64, Execution)> {
+        let mut f = Fuser::new(FusionConfig::default());
+        feed(&mut f, 0, 10, Execution::Active);
+        (10..)
+            .zip(frames)
+            .filter_map(|(i, &e)| f.push(obs(i, e)).map(|ev| (i, ev.state.execution)))
+            .collect()
     }
 
     #[test]
@@ -1044,28 +1049,16 @@ mod tests {
         // An alarm line that blinks is read one frame in three or four, and the frames between
         // name no state. The window still holds two running frames from before the alarm, but
         // none since its first reading: the third reading of the alarm wins.
-        let mut f = Fuser::new(FusionConfig::default());
-        feed(&mut f, 0, 10, Active);
-        let frames = [
+        let ev = changes_after_ten_active(&[
             Alarm, Unknown, Unknown, Alarm, Unknown, Unknown, Unknown, Alarm,
-        ];
-        let ev: Vec<(u64, Execution)> = (10..)
-            .zip(frames)
-            .filter_map(|(i, e)| f.push(obs(i, e)).map(|ev| (i, ev.state.execution)))
-            .collect();
+        ]);
         assert_eq!(ev, vec![(17, Alarm)]);
         // Running frames, or a stray other state, read between the alarm's readings hold the
         // running state longer.
         for between in [Active, Ready] {
-            let mut f = Fuser::new(FusionConfig::default());
-            feed(&mut f, 0, 10, Active);
-            let frames = [
+            let ev = changes_after_ten_active(&[
                 Alarm, Unknown, between, Alarm, Unknown, Unknown, Unknown, Alarm,
-            ];
-            let ev: Vec<_> = (10..)
-                .zip(frames)
-                .filter_map(|(i, e)| f.push(obs(i, e)))
-                .collect();
+            ]);
             assert!(ev.is_empty(), "{between}: {ev:?}");
         }
     }
