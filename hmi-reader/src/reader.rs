@@ -321,11 +321,11 @@ impl Reader {
             })
             .collect();
         let mut lines = self.recognize_all(&crops, opts)?;
+        lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         for l in &mut lines {
             let [x, y, w, h] = l.bbox.rounded().map(|v| v.max(0) as u32);
             l.background = background_level(&gray, x, y, w, h);
         }
-        lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         // Fields first, in the screen's own coordinates (where the vocabularies' regions are).
         let screen = BBox::new(0.0, 0.0, view.width() as f32, view.height() as f32);
         let fields = read_fields_on(&lines, screen, &opts.vocabularies, &opts.matching);

@@ -323,22 +323,7 @@ fn recut_at_higher_contrast(
         remove_rules(&mut mask);
         let mut pieces = Vec::new();
         cut(&mask, inner, opts, line_h, 0, &mut pieces);
-        let parts: Vec<Leaf> = pieces
-            .into_iter()
-            .filter_map(|p| {
-                let features = features(&mask, p);
-                is_text(&features, opts).then(|| Leaf {
-                    bbox: BBox::new(
-                        (p.x0 + x0) as f32,
-                        (p.y0 + y0) as f32,
-                        p.w() as f32,
-                        p.h() as f32,
-                    ),
-                    features,
-                    is_text: true,
-                })
-            })
-            .collect();
+        let parts = text_leaves(&mask, pieces, opts, (x0, y0));
         if !parts.is_empty()
             && parts
                 .iter()
@@ -359,8 +344,8 @@ const FRAME_DENSITY: f32 = 0.25;
 /// [`FRAME_DENSITY`] of their box (outlines). A status line just above a row of soft keys cut
 /// by the view's edge shares rows with the keys' slanted tops (in steps too short to clear as
 /// rules) and columns with their labels, so neither projection parts it from them; apart from
-/// their outlines it stands alone. The text leaves at most 1.3 line heights high replace the leaf; `None` when it
-/// is no such leaf, has no frame, or leaves no such text.
+/// their outlines it stands alone. The text leaves at most 1.3 line heights high replace the
+/// leaf; `None` when it is no such leaf, has no frame, or leaves no such text.
 fn recut_without_frames(
     mask: &GrayImage,
     r: PixRect,
@@ -418,25 +403,35 @@ fn recut_without_frames(
         y1: r.h(),
     };
     cut(&sub, whole, opts, line_h, 0, &mut pieces);
-    let parts: Vec<Leaf> = pieces
+    let mut parts = text_leaves(&sub, pieces, opts, (r.x0, r.y0));
+    parts.retain(|l| l.features.height as f32 <= 1.3 * line_h as f32);
+    (!parts.is_empty()).then_some(parts)
+}
+
+/// The pieces of `mask` that are text, as leaves placed `offset` further in the image (the
+/// mask is a crop of it).
+fn text_leaves(
+    mask: &GrayImage,
+    pieces: Vec<PixRect>,
+    opts: &SegmentOptions,
+    (ox, oy): (u32, u32),
+) -> Vec<Leaf> {
+    pieces
         .into_iter()
         .filter_map(|p| {
-            let features = features(&sub, p);
-            (is_text(&features, opts) && features.height as f32 <= 1.3 * line_h as f32).then(|| {
-                Leaf {
-                    bbox: BBox::new(
-                        (p.x0 + r.x0) as f32,
-                        (p.y0 + r.y0) as f32,
-                        p.w() as f32,
-                        p.h() as f32,
-                    ),
-                    features,
-                    is_text: true,
-                }
+            let features = features(mask, p);
+            is_text(&features, opts).then(|| Leaf {
+                bbox: BBox::new(
+                    (p.x0 + ox) as f32,
+                    (p.y0 + oy) as f32,
+                    p.w() as f32,
+                    p.h() as f32,
+                ),
+                features,
+                is_text: true,
             })
         })
-        .collect();
-    (!parts.is_empty()).then_some(parts)
+        .collect()
 }
 
 /// Sorts leaves into reading order: rows top to bottom (a leaf joins the current row when its

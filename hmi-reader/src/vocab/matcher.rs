@@ -365,28 +365,27 @@ fn read_with(
     // in one digit too, and the header's own line may just not have been read: at `N00505`
     // with `N0505 M30 ;` unread, `N0500 G01 …` is no evidence that the machine stands at no
     // stop, where `N0505 M30` behind a header read `N00585` is evidence that it does.
-    let mut current = None;
-    if let Some(n) = c.out.fields.line_number
-        && let Some((g, exact)) = listed_block(&c.out.gcode, n)
-        && (exact || program_end_or_stop(&g.repair.block).is_some())
-    {
-        c.out.fields.line_number = g.repair.block.line_number();
-        c.out.fields.block = Some(g.repair.text.clone());
-        let (line, score) = (g.line, g.repair.score);
-        current = Some((program_end_or_stop(&g.repair.block), line, score));
-        c.source("block", line, score);
-    }
+    let by_header = c
+        .out
+        .fields
+        .line_number
+        .and_then(|n| listed_block(&c.out.gcode, n))
+        .filter(|(g, exact)| *exact || program_end_or_stop(&g.repair.block).is_some())
+        .map(|(g, _)| g);
     // No header named it: the listed block that a bar of another shade marks (AXIS).
-    if current.is_none()
-        && v.marked_listing
-        && let Some(g) = marked_block(lines, &c.out.gcode)
-    {
+    let found = by_header
+        .or_else(|| {
+            v.marked_listing
+                .then(|| marked_block(lines, &c.out.gcode))
+                .flatten()
+        })
+        .cloned();
+    let current = found.map(|g| {
         c.out.fields.line_number = g.repair.block.line_number();
         c.out.fields.block = Some(g.repair.text.clone());
-        let (line, score) = (g.line, g.repair.score);
-        current = Some((program_end_or_stop(&g.repair.block), line, score));
-        c.source("block", line, score);
-    }
+        c.source("block", g.line, g.repair.score);
+        (program_end_or_stop(&g.repair.block), g.line, g.repair.score)
+    });
     decide(&mut c);
     if let Some((Some(m), line, score)) = current {
         refine_by_block(&mut c, m, line, score);
