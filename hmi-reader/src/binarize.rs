@@ -205,16 +205,23 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
             }
         }
     }
+    let tile_hists: Vec<[u32; 256]> = hists
+        .iter()
+        .map(|[even, odd]| std::array::from_fn(|i| even[i] + odd[i]))
+        .collect();
     let mut light = vec![false; tw * th];
+    let mut split = vec![Split::default(); tw * th];
     for ty in 0..th {
         for tx in 0..tw {
             let mut hist = [0u64; 256];
-            for ny in ty.saturating_sub(1)..(ty + 2).min(th) {
-                for nx in tx.saturating_sub(1)..(tx + 2).min(tw) {
-                    let [even, odd] = &hists[ny * tw + nx];
-                    for ((a, &b), &c) in hist.iter_mut().zip(even).zip(odd) {
-                        *a += u64::from(b + c);
-                    }
+            let around = || {
+                (ty.saturating_sub(1)..(ty + 2).min(th)).flat_map(move |ny| {
+                    (tx.saturating_sub(1)..(tx + 2).min(tw)).map(move |nx| ny * tw + nx)
+                })
+            };
+            for t in around() {
+                for (a, &b) in hist.iter_mut().zip(&tile_hists[t]) {
+                    *a += u64::from(b);
                 }
             }
             // Text is the rare extreme: light text when the brightest pixels lie farther above
@@ -233,6 +240,7 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
             };
             let (lo, median, hi) = (at(0.005), at(0.5), at(0.995));
             light[ty * tw + tx] = hi - median > median - lo;
+            split[ty * tw + tx] = two_backgrounds(&hist, around().map(|t| &tile_hists[t]));
         }
     }
     let mut out = GrayImage::new(w as u32, h as u32);
@@ -289,7 +297,215 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
             }
         }
     }
+    by_background_around(img, &ii, r, d, tile, &split, &mut out);
     out
+}
+
+/// A tile's split into two backgrounds, when its neighbourhood holds two.
+#[derive(Clone, Copy, Default)]
+struct Split {
+    /// Its Otsu level: pixels above it are of the light class.
+    level: u8,
+    /// Whether the neighbourhood is two backgrounds side by side rather than text on one.
+    two: bool,
+}
+
+/// A tile's neighbourhood is two backgrounds (a bezel beside a screen's corner, a dark plot beside
+/// a light panel) when each Otsu class covers at least this share of it: text covers less of
+/// its surroundings than this.
+const TWO_BACKGROUNDS_SHARE: f64 = 0.3;
+/// ...and the two classes' means lie at least this far apart (gray levels): glare and shading
+/// split a plain background into two classes closer than this.
+const TWO_BACKGROUNDS_CONTRAST: f64 = 60.0;
+/// The width (pixels) of the blurred edge between two backgrounds that is not ink.
+const EDGE_DEPTH: u8 = 4;
+
+/// ...and at most this share of it lies between them (within a quarter of their contrast of the
+/// Otsu level): two flat backgrounds leave only their edge and the text there, while a third
+/// shade between them (a gray title bar between a light housing and a dark screen) would be
+/// split into both classes by noise.
+const MID_TONES: f64 = 0.1;
+/// ...and each class fills at least one of its tiles almost alone (this share of the tile):
+/// a bar (a title bar, a listing's current-line bar) is thinner than a tile and is the
+/// background of the text on it, which one polarity for the neighbourhood reads.
+const PURE_TILE: u64 = 90;
+
+/// The Otsu split of a tile's neighbourhood histogram (`hist`, the sum of `tiles`, the
+/// histograms of the tile and its neighbours) and whether it is two backgrounds.
+fn two_backgrounds<'a>(hist: &[u64; 256], tiles: impl Iterator<Item = &'a [u32; 256]>) -> Split {
+    let level = otsu_level(hist);
+    let (mut n, mut s) = ([0f64; 2], [0f64; 2]);
+    for (v, &c) in hist.iter().enumerate() {
+        let k = usize::from(v > usize::from(level));
+        n[k] += c as f64;
+        s[k] += c as f64 * v as f64;
+    }
+    let total = n[0] + n[1];
+    let two = total > 0.0
+        && n[0].min(n[1]) >= TWO_BACKGROUNDS_SHARE * total
+        && s[1] / n[1] - s[0] / n[0] >= TWO_BACKGROUNDS_CONTRAST
+        && {
+            let band = (s[1] / n[1] - s[0] / n[0]) / 4.0;
+            let mid: u64 = hist
+                .iter()
+                .enumerate()
+                .filter(|&(v, _)| (v as f64 - f64::from(level)).abs() < band)
+                .map(|(_, &c)| c)
+                .sum();
+            (mid as f64) <= MID_TONES * total
+        }
+        && {
+            let (mut pure_dark, mut pure_light) = (false, false);
+            for t in tiles {
+                let all: u64 = t.iter().map(|&c| u64::from(c)).sum();
+                let lit: u64 = t[usize::from(level) + 1..]
+                    .iter()
+                    .map(|&c| u64::from(c))
+                    .sum();
+                pure_light |= all > 0 && lit * 100 >= PURE_TILE * all;
+                pure_dark |= all > 0 && (all - lit) * 100 >= PURE_TILE * all;
+            }
+            pure_dark && pure_light
+        };
+    Split { level, two }
+}
+
+/// Marks the ink of the tiles that hold two backgrounds again, each pixel by the background
+/// around it. There the tile's one polarity is wrong for one of them: the side of the light
+/// screen's corner beside a dark bezel would be all light "ink" and the dark words on it lost.
+/// Each pixel takes the polarity of the larger class of its window (the tile's Otsu classes):
+/// dark ink on the light class, light ink on the dark one, measured against that class's own
+/// mean, so that the other background does not pull the mean towards the pixel. The blurred
+/// edge between the two backgrounds would still be a thin line of ink, and it would glue the
+/// words beside it to the edge: ink touching a pixel of the other background (of its class
+/// and of its window's larger class) or ink of the other kind (where the larger class changes
+/// halfway up the edge's ramp) is not ink, nor is ink of its kind joined to it within
+/// [`EDGE_DEPTH`] pixels.
+fn by_background_around(
+    img: &GrayImage,
+    ii: &Integral,
+    r: usize,
+    d: i32,
+    tile: usize,
+    split: &[Split],
+    out: &mut GrayImage,
+) {
+    if !split.iter().any(|s| s.two) {
+        return;
+    }
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let tw = w.div_ceil(tile);
+    let raw = img.as_raw();
+    let tile_of = |x: usize, y: usize| split[(y / tile) * tw + x / tile];
+    let light = GrayImage::from_fn(w as u32, h as u32, |x, y| {
+        let v = raw[y as usize * w + x as usize];
+        image::Luma([u8::from(v > tile_of(x as usize, y as usize).level)])
+    });
+    let light_sum = GrayImage::from_fn(w as u32, h as u32, |x, y| {
+        let v = raw[y as usize * w + x as usize];
+        image::Luma([if v > tile_of(x as usize, y as usize).level {
+            v
+        } else {
+            0
+        }])
+    });
+    let (count, sum) = (Integral::new(&light), Integral::new(&light_sum));
+    let d = i64::from(d);
+    // Per pixel of a split tile: its ink (dark ink on a light background, or light on dark) and
+    // whether it is itself the light or the dark background.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Px {
+        Other,
+        DarkInk,
+        LightInk,
+        LightBackground,
+        DarkBackground,
+    }
+    let mut px = vec![Px::Other; w * h];
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        for x in 0..w {
+            let t = tile_of(x, y);
+            if !t.two {
+                continue;
+            }
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let n = ((x1 - x0) * (y1 - y0)) as i64;
+            let all = ii.rect(x0, y0, x1, y1) as i64;
+            let (nl, sl) = (
+                count.rect(x0, y0, x1, y1) as i64,
+                sum.rect(x0, y0, x1, y1) as i64,
+            );
+            let v = raw[y * w + x];
+            let is_light = v > t.level;
+            let v = i64::from(v);
+            px[y * w + x] = if 2 * nl >= n {
+                if v * nl < sl - d * nl {
+                    Px::DarkInk
+                } else if is_light {
+                    Px::LightBackground
+                } else {
+                    Px::Other
+                }
+            } else {
+                let (nd, sd) = (n - nl, all - sl);
+                if v * nd > sd + d * nd {
+                    Px::LightInk
+                } else if !is_light {
+                    Px::DarkBackground
+                } else {
+                    Px::Other
+                }
+            };
+        }
+    }
+    // The edge's line: ink touching the other background or the other kind of ink, and ink of
+    // its kind joined to that within EDGE_DEPTH steps (a blurred edge is a ramp a few pixels
+    // wide).
+    // Per kind of ink: the other background, and the ink of the other kind (where the window's
+    // larger class changes halfway up the ramp, its two sides are ink of both kinds).
+    let other = |p: Px| match p {
+        Px::DarkInk => Some((Px::DarkBackground, Px::LightInk)),
+        Px::LightInk => Some((Px::LightBackground, Px::DarkInk)),
+        _ => None,
+    };
+    let mut depth = vec![0u8; w * h];
+    let mut queue = std::collections::VecDeque::new();
+    let around = |x: usize, y: usize| {
+        (y.saturating_sub(1)..(y + 2).min(h))
+            .flat_map(move |yy| (x.saturating_sub(1)..(x + 2).min(w)).map(move |xx| (xx, yy)))
+    };
+    for y in 0..h {
+        for x in 0..w {
+            if let Some((b, i)) = other(px[y * w + x])
+                && around(x, y).any(|(xx, yy)| px[yy * w + xx] == b || px[yy * w + xx] == i)
+            {
+                depth[y * w + x] = 1;
+                queue.push_back((x, y));
+            }
+        }
+    }
+    while let Some((x, y)) = queue.pop_front() {
+        let (p, k) = (px[y * w + x], depth[y * w + x]);
+        if k >= EDGE_DEPTH {
+            continue;
+        }
+        for (xx, yy) in around(x, y) {
+            if px[yy * w + xx] == p && depth[yy * w + xx] == 0 {
+                depth[yy * w + xx] = k + 1;
+                queue.push_back((xx, yy));
+            }
+        }
+    }
+    let o = out.as_mut();
+    for y in 0..h {
+        for x in 0..w {
+            if tile_of(x, y).two {
+                let ink = other(px[y * w + x]).is_some() && depth[y * w + x] == 0;
+                o[y * w + x] = if ink { 255 } else { 0 };
+            }
+        }
+    }
 }
 
 /// Adaptive binarization (dark text → 255 in the output): a pixel is text when it is darker
@@ -374,6 +590,7 @@ mod tests {
             }
         }
         let mut light = vec![false; tw * th];
+        let mut split = vec![Split::default(); tw * th];
         for ty in 0..th {
             for tx in 0..tw {
                 let mut hist = [0u64; 256];
@@ -400,6 +617,11 @@ mod tests {
                 };
                 let (lo, median, hi) = (at(0.005), at(0.5), at(0.995));
                 light[ty * tw + tx] = hi - median > median - lo;
+                let hists = &hists;
+                let around = (ty.saturating_sub(1)..(ty + 2).min(th)).flat_map(move |ny| {
+                    (tx.saturating_sub(1)..(tx + 2).min(tw)).map(move |nx| &hists[ny * tw + nx])
+                });
+                split[ty * tw + tx] = two_backgrounds(&hist, around);
             }
         }
         let mut out = GrayImage::new(w as u32, h as u32);
@@ -422,6 +644,8 @@ mod tests {
                 }
             }
         }
+        let ii = Integral::new(img);
+        by_background_around(img, &ii, r, d as i32, tile, &split, &mut out);
         out
     }
 
@@ -567,5 +791,38 @@ mod tests {
         }
         // The screen between the strokes is not ink.
         assert_eq!(m.get_pixel(50, 30).0[0], 0);
+    }
+
+    #[test]
+    fn dark_words_on_a_light_screen_beside_a_dark_bezel_are_ink_and_the_edge_is_not() {
+        // A camera frame at a screen's edge: a dark bezel (25) on the left, a light screen (220)
+        // from x = 53 on, a 3 px blurred edge between, and a dark word (strokes of 60) on the
+        // screen 3 px from the edge. The neighbourhood is half bezel: one polarity for it would
+        // make the screen "ink" and lose the word, or glue the word to the edge's line.
+        let img = GrayImage::from_fn(132, 66, |x, y| {
+            let v = match x {
+                0..50 => 25,
+                50..53 => 25 + (x - 49) * 49,
+                _ if (28..34).contains(&y) && (56..76).contains(&x) && x % 4 < 2 => 60,
+                _ => 220,
+            };
+            Luma([v as u8])
+        });
+        let m = local_contrast_mask(&img, 33, 18);
+        for x in (56..76).filter(|x| x % 4 < 2) {
+            assert_eq!(m.get_pixel(x, 30).0[0], 255, "stroke at x = {x}");
+        }
+        for x in (56..76).filter(|x| x % 4 >= 2) {
+            assert_eq!(
+                m.get_pixel(x, 30).0[0],
+                0,
+                "screen between strokes at x = {x}"
+            );
+        }
+        for y in [10, 30, 50] {
+            for x in 40..56 {
+                assert_eq!(m.get_pixel(x, y).0[0], 0, "edge at ({x}, {y})");
+            }
+        }
     }
 }
