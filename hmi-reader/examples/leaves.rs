@@ -2,7 +2,10 @@
 //!
 //!     cargo run --release -p hmi-reader --example leaves IMAGE [MASK.png]
 //!
-//! With MASK.png, also writes the ink map the cut works on (white: ink).
+//! With MASK.png, also writes the ink map the cut works on (white: ink). With `RECTIFY=FILE.png`
+//! in the environment, IMAGE is taken for a tracked screen box and the screen is first found and
+//! straightened as `tend dry-run` does (`Rectify::Crop`: a quad of at least `SCREEN_IN_CROP` of
+//! the box), and the straightened view is written to FILE.png and cut.
 
 fn main() {
     let Some(path) = std::env::args().nth(1) else {
@@ -15,6 +18,30 @@ fn main() {
             eprintln!("{path}: {e}");
             std::process::exit(1);
         }
+    };
+    let img = match std::env::var("RECTIFY") {
+        Ok(out) => match hmi_reader::rectify::find_screen(&img, hmi_reader::SCREEN_IN_CROP)
+            .map(|q| hmi_reader::rectify::warp_screen(&img, q))
+        {
+            Some(Ok(r)) => {
+                if let Err(e) = r.image.save(&out) {
+                    eprintln!("{out}: {e}");
+                    std::process::exit(1);
+                }
+                r.image
+            }
+            Some(Err(e)) => {
+                eprintln!(
+                    "{path}: the screen found cannot be straightened ({e}); cutting the image as it is"
+                );
+                img
+            }
+            None => {
+                eprintln!("{path}: no screen found; cutting the image as it is");
+                img
+            }
+        },
+        Err(_) => img,
     };
     let gray = hmi_reader::gray::to_gray(&img);
     if let Some(out) = std::env::args().nth(2) {

@@ -57,8 +57,30 @@ pub enum Rectify {
     Off,
     /// Always look for the screen.
     On,
+    /// The input is a box around one screen (a tracked box with its margin): look for the
+    /// screen, and take only a quad that fills at least [`SCREEN_IN_CROP`] of the input. A
+    /// smaller one is a panel on the screen (a dark tool-path plot on a light screen has the
+    /// clearest outline in the view), and reading it alone would lose the rest of the screen.
+    Crop,
     /// Use these corners (TL, TR, BR, BL).
     Quad(Quad),
+}
+
+/// The least share of a crop around a screen ([`Rectify::Crop`]) that its quad may cover: the
+/// tracked box is the screen with its bezel and a margin, over half of it screen on the rendered
+/// cells (59–62 %), and an AXIS-like screen's plot, the largest panel found instead, is 22 %.
+pub const SCREEN_IN_CROP: f32 = 0.35;
+
+/// The quad to read `img` through, if any, as `rectify` asks.
+fn screen_quad(img: &RgbImage, rectify: Rectify) -> Option<Quad> {
+    match rectify {
+        Rectify::Off => None,
+        Rectify::Quad(q) => Some(q),
+        Rectify::On => rectify::find_screen(img, 0.1),
+        Rectify::Crop => rectify::find_screen(img, SCREEN_IN_CROP),
+        Rectify::Auto if rectify::looks_like_screenshot(img) => None,
+        Rectify::Auto => rectify::find_screen(img, 0.1),
+    }
 }
 
 /// Options of a read.
@@ -299,17 +321,9 @@ impl Reader {
         opts: &ReadOptions,
     ) -> Result<HmiReading, ReaderError> {
         check_size(img)?;
-        let rect = match opts.rectify {
-            Rectify::Off => None,
-            Rectify::Quad(q) => Some(rectify::warp_screen(img, q)?),
-            Rectify::On => rectify::find_screen(img, 0.1)
-                .map(|q| rectify::warp_screen(img, q))
-                .transpose()?,
-            Rectify::Auto if rectify::looks_like_screenshot(img) => None,
-            Rectify::Auto => rectify::find_screen(img, 0.1)
-                .map(|q| rectify::warp_screen(img, q))
-                .transpose()?,
-        };
+        let rect = screen_quad(img, opts.rectify)
+            .map(|q| rectify::warp_screen(img, q))
+            .transpose()?;
         let view = rect.as_ref().map_or(img, |r| &r.image);
         let gray = to_gray(view);
         let boxes = segment_lines(&gray, &opts.segment);
@@ -481,6 +495,40 @@ fn crop_with_margin(gray: &GrayImage, b: BBox) -> (BBox, GrayImage) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_crop_is_not_read_through_a_panel_on_its_screen() {
+        // A tracked box: a light screen on 60 % of it inside a dark bezel, and on the screen a
+        // dark plot panel of 20 % of the box (AXIS's tool-path view).
+        let img = RgbImage::from_fn(400, 300, |x, y| {
+            let on = |x0, y0, x1, y1| (x0..x1).contains(&x) && (y0..y1).contains(&y);
+            image::Rgb(if on(140, 60, 340, 180) {
+                [20, 20, 20]
+            } else if on(40, 30, 360, 255) {
+                [225, 225, 225]
+            } else {
+                [90, 90, 90]
+            })
+        });
+        let area = |q: Quad| {
+            let (xs, ys): (Vec<f32>, Vec<f32>) = q.iter().copied().unzip();
+            let span = |v: &[f32]| {
+                v.iter().copied().fold(f32::MIN, f32::max)
+                    - v.iter().copied().fold(f32::MAX, f32::min)
+            };
+            span(&xs) * span(&ys) / (400.0 * 300.0)
+        };
+        let crop = screen_quad(&img, Rectify::Crop).expect("the screen");
+        assert!((0.55..0.65).contains(&area(crop)), "{crop:?}");
+        // Without the screen's outline (it leaves the box), the panel is not taken for it.
+        let no_outline = RgbImage::from_fn(400, 300, |x, y| {
+            let panel = (140..340).contains(&x) && (60..180).contains(&y);
+            image::Rgb(if panel { [20, 20, 20] } else { [225, 225, 225] })
+        });
+        assert_eq!(screen_quad(&no_outline, Rectify::Crop), None);
+        let any = screen_quad(&no_outline, Rectify::On).expect("the panel, for a plain search");
+        assert!(area(any) < 0.25, "{any:?}");
+    }
 
     /// Frames that spell `path` (one character or blank `-` per frame), each frame putting
     /// `p` on its character and sharing the rest; `mix` moves part of a frame's mass to

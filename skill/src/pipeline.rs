@@ -434,7 +434,7 @@ pub fn run(
         })));
     }
     let read_opts = ReadOptions {
-        rectify: Rectify::On,
+        rectify: Rectify::Crop,
         // One recognition thread unless configured: the other core tracks and decodes.
         threads: cell.reader.threads.max(1),
         vocabularies: cell.vocabularies.clone(),
