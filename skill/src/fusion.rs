@@ -195,7 +195,7 @@ struct Sighting {
     /// What the block commands, as most sightings of its number read so far.
     commanded: Option<Execution>,
     at: f64,
-    /// Whether the frame saw the machine running.
+    /// Whether the frame saw the machine running, or read no state and found no stop.
     running: bool,
     /// Whether the frame found the block (not only its number).
     found: bool,
@@ -228,7 +228,14 @@ impl Fuser {
             self.times.pop_front();
         }
         self.expected = self.expected_readings();
-        let running = obs.execution == Execution::Active;
+        // A frame that read no state did not see the machine stand either: like one that saw it
+        // run, it may be at another block than the stop beside it (the bar still on the block
+        // before an M01 while the status word was misread), unless the block it found commands
+        // a stop (the machine only stands there).
+        let unread = matches!(obs.execution, Execution::Unknown | Execution::Unavailable);
+        let running = |commanded: Option<Execution>| {
+            obs.execution == Execution::Active || (unread && commanded.is_none())
+        };
         if let Some(block) = obs.fields.block.as_deref() {
             let n = obs.fields.line_number;
             let mut commanded = hmi_reader::vocab::commanded_stop(block);
@@ -260,7 +267,7 @@ impl Fuser {
                 read,
                 commanded,
                 at: newest,
-                running,
+                running: running(commanded),
                 found: true,
             });
         } else if let Some(n) = obs.fields.line_number {
@@ -271,7 +278,7 @@ impl Fuser {
                 read: None,
                 commanded: None,
                 at: newest,
-                running,
+                running: running(None),
                 found: false,
             });
         }
@@ -453,9 +460,10 @@ impl Fuser {
     /// `t` that found a block of that number says (failing that, one a digit from it: an OCR
     /// slip), and `None` when none did. A program's end and the reset after it both show
     /// `****` and neither runs; only the number tells them apart. Without a number: the
-    /// nearest frame in time that found a block or read a number while the machine was not
-    /// running, among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the
-    /// machine run in between (that would be another stop), stands at the same block; what that
+    /// nearest frame in time that found a block or read a number while it saw the machine
+    /// stand, among those at most [`BLOCK_MEMORY_S`] from `t` with no frame that saw the
+    /// machine run or read no state in between (that may be another stop), stands at the same
+    /// block; what that
     /// block commands is then what its number's frames say, as above (after a reset the header
     /// shows another number under the same `****`, so the nearest frame, not the newest, is the
     /// one at the same screen). A frame that saw the machine run tells nothing about the block
@@ -736,6 +744,13 @@ mod tests {
             _ => paused(i),
         }));
         assert_eq!(states, vec![OptionalStop]);
+        // The frame just before found the bar on the block before the M01 but read no state:
+        // it may have seen the machine run that block, so the pause is not a feed hold.
+        let states = states_after_active((6..30).map(|i| match i {
+            6 => on_bar(i, Unknown, 430, "N0430 G01 X80.691 Y78.264"),
+            _ => paused(i),
+        }));
+        assert_eq!(states, vec![Unknown]);
         // A word that names one state only is taken without a block, as before.
         let states = states_after_active((6..30).map(|i| obs(i, FeedHold)));
         assert_eq!(states, vec![FeedHold]);
