@@ -378,6 +378,7 @@ fn read_with(
             v.marked_listing
                 .then(|| marked_block(lines, &c.out.gcode))
                 .flatten()
+                .filter(|g| runs_on_linuxcnc(&g.repair.block))
         })
         .cloned();
     let current = found.map(|g| {
@@ -939,6 +940,22 @@ fn marked_block<'a>(lines: &[TextLine], gcode: &'a [GcodeLine]) -> Option<&'a Gc
         (Some(g), None) => Some(g),
         _ => None,
     }
+}
+
+/// Whether LinuxCNC (the control whose AXIS screen marks its listing) could run the block: one
+/// `N` word at most, and only the M codes it has (M0–M9, M30, M48–M53, M60–M68, M70–M73,
+/// M98–M99, and M100–M199 for the user's own). A listed line misread into another block (`M01`
+/// as `M31` or `N01`) would otherwise be taken for a block that commands no stop.
+fn runs_on_linuxcnc(b: &Block) -> bool {
+    let numbers = b.words().filter(|w| w.letter == 'N').count();
+    numbers <= 1
+        && b.words().all(|w| match (w.letter, &w.value) {
+            ('M', Expr::Number(v)) => {
+                v.fract() == 0.0
+                    && matches!(*v as i64, 0..=9 | 30 | 48..=53 | 60..=68 | 70..=73 | 98..=99 | 100..=199)
+            }
+            _ => true,
+        })
 }
 
 /// The program stop or end a block's text commands (see [`program_end_or_stop`]); `None` also

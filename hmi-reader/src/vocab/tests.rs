@@ -254,7 +254,7 @@ fn the_block_being_run_tells_the_kinds_of_stop_apart() {
 fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
     // AXIS shows no sequence number; the block being run is the listed line on a bar of another
     // shade. Lines as a camera frame read them (a listing 12 px apart, the status word below).
-    let axis_as = |family: &str, marks: &[(usize, u8)], status: &str, fragment: bool| {
+    let axis_as = |family: &str, marks: &[(usize, u8)], status: &str, text: Option<&str>| {
         let listing = [
             "1: N0420 G01 Z-3.813 F825",
             "2: N0430 G01 X150.800 Y56.821",
@@ -274,9 +274,8 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
             .collect();
         for &(i, bg) in marks {
             lines[i].background = bg;
-            if fragment {
-                // What is left of a line cut in two: no listing number, no sequence number.
-                lines[i].text = "M01".into();
+            if let Some(t) = text {
+                lines[i].text = t.into();
             }
         }
         lines.push(line(status, 95.0, 441.0, 0.9));
@@ -286,7 +285,7 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
             &MatchOptions::default(),
         )
     };
-    let axis = |marks: &[(usize, u8)], status: &str| axis_as("linuxcnc", marks, status, false);
+    let axis = |marks: &[(usize, u8)], status: &str| axis_as("linuxcnc", marks, status, None);
     let f = axis(&[(2, 190)], "Paused");
     assert_eq!(f.execution, Execution::OptionalStop);
     assert_eq!(f.fields.block.as_deref(), Some("N0435 M01"));
@@ -305,8 +304,24 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
     assert!(axis(&[], "Idle").ambiguous);
     assert!(!axis(&[], "Running").ambiguous);
     assert!(!axis(&[(4, 170)], "Idle").ambiguous);
+    // The bar's line misread into a block LinuxCNC cannot run (an M code it has not, a second
+    // N word: `M01` read as `M31` or `N01`): no block is known, not a block without a stop.
+    for misread in ["3: N3431 M31", "3: N6435 N01"] {
+        let f = axis_as("linuxcnc", &[(2, 190)], "Paused", Some(misread));
+        assert_eq!(f.fields.block, None, "{misread}: {f:?}");
+        assert!(f.ambiguous, "{misread}");
+    }
+    // A block it can run stays the block being run, its M codes other than stops included.
+    let f = axis_as(
+        "linuxcnc",
+        &[(2, 190)],
+        "Paused",
+        Some("3: N0435 M03 S1000"),
+    );
+    assert_eq!(f.fields.block.as_deref(), Some("N0435 M03 S1000"));
+    assert_eq!(f.execution, Execution::FeedHold);
     // Fanuc's header is what tells its stops; a frame that missed it is not flagged.
-    assert!(!axis_as("fanuc", &[], "STOP", false).ambiguous);
+    assert!(!axis_as("fanuc", &[], "STOP", None).ambiguous);
     // No bar, a bar too faint to tell from the listing's own shading, two bars, a listing
     // whose shading varies almost as much as the bar (glare over one line): no block.
     for marks in [
@@ -338,13 +353,13 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
     // A fragment on the bar, or a family whose listing marks its block otherwise (Fanuc by its
     // header and colour): no block.
     assert_eq!(
-        axis_as("linuxcnc", &[(2, 190)], "Paused", true)
+        axis_as("linuxcnc", &[(2, 190)], "Paused", Some("M01"))
             .fields
             .block,
         None
     );
     assert_eq!(
-        axis_as("fanuc", &[(2, 190)], "STOP", false).fields.block,
+        axis_as("fanuc", &[(2, 190)], "STOP", None).fields.block,
         None
     );
     // Two listed blocks of two shades: either could be the one on the bar.
