@@ -173,7 +173,17 @@ impl Integral {
 /// its tile's text side of its `window × window` neighbourhood mean by more than `delta`.
 /// Both polarities on one screen are found, the background around text is not (it lies on the
 /// other side), and slow changes of light (glare, vignetting) are ignored.
+///
+/// In a camera image (not a screenshot, [`is_flat`]) the tiles whose neighbourhood is two flat
+/// backgrounds side by side are marked pixel by pixel (see `by_background_around`).
 pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage {
+    local_contrast_mask_on(img, window, delta, !is_flat(img))
+}
+
+/// [`local_contrast_mask`] of `img`, a part of a camera image when `camera` (its flatness is
+/// that of the whole image, not of the part: a crop of a camera frame's flat screen may be
+/// flat).
+pub fn local_contrast_mask_on(img: &GrayImage, window: u32, delta: u8, camera: bool) -> GrayImage {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let ii = Integral::new(img);
     // A wider window would overflow the i32 sums below; no screen needs one.
@@ -297,8 +307,27 @@ pub fn local_contrast_mask(img: &GrayImage, window: u32, delta: u8) -> GrayImage
             }
         }
     }
-    by_background_around(img, &ii, r, d, tile, &split, &mut out);
+    if camera {
+        by_background_around(img, &ii, r, d, tile, &split, &mut out);
+    }
     out
+}
+
+/// Whether `img` is a screenshot rather than a camera image: at least 60 % of its horizontally
+/// adjacent pixels are equal (as `rectify::looks_like_screenshot` tells them apart). A screenshot
+/// shows no bezel, and between its panels (a dark plot under a strip of light panel under
+/// buttons) the larger class of a window is no guide to the background around a pixel.
+pub fn is_flat(img: &GrayImage) -> bool {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w < 2 {
+        return true;
+    }
+    let raw = img.as_raw();
+    let same: usize = raw
+        .chunks_exact(w)
+        .map(|row| row.windows(2).filter(|p| p[0] == p[1]).count())
+        .sum();
+    same * 10 >= (w - 1) * h * 6
 }
 
 /// A tile's split into two backgrounds, when its neighbourhood holds two.
@@ -644,8 +673,10 @@ mod tests {
                 }
             }
         }
-        let ii = Integral::new(img);
-        by_background_around(img, &ii, r, d as i32, tile, &split, &mut out);
+        if !is_flat(img) {
+            let ii = Integral::new(img);
+            by_background_around(img, &ii, r, d as i32, tile, &split, &mut out);
+        }
         out
     }
 
@@ -797,16 +828,21 @@ mod tests {
     fn dark_words_on_a_light_screen_beside_a_dark_bezel_are_ink_and_the_edge_is_not() {
         // A camera frame at a screen's edge: a dark bezel (25) on the left, a light screen (220)
         // from x = 53 on, a 3 px blurred edge between, and a dark word (strokes of 60) on the
-        // screen 3 px from the edge. The neighbourhood is half bezel: one polarity for it would
-        // make the screen "ink" and lose the word, or glue the word to the edge's line.
+        // screen 3 px from the edge, with a camera's noise. The neighbourhood is half bezel: one
+        // polarity for it would make the screen "ink" and lose the word, or glue the word to the
+        // edge's line.
+        let mut seed = 11u32;
         let img = GrayImage::from_fn(132, 66, |x, y| {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
             let v = match x {
                 0..50 => 25,
                 50..53 => 25 + (x - 49) * 49,
                 _ if (28..34).contains(&y) && (56..76).contains(&x) && x % 4 < 2 => 60,
                 _ => 220,
             };
-            Luma([v as u8])
+            Luma([(v + seed % 7) as u8 - 3])
         });
         let m = local_contrast_mask(&img, 33, 18);
         for x in (56..76).filter(|x| x % 4 < 2) {
@@ -824,5 +860,17 @@ mod tests {
                 assert_eq!(m.get_pixel(x, y).0[0], 0, "edge at ({x}, {y})");
             }
         }
+        // Marked as a screenshot's, with one polarity per tile, the word's first stroke is lost.
+        assert_eq!(
+            local_contrast_mask_on(&img, 33, 18, false)
+                .get_pixel(56, 30)
+                .0[0],
+            0
+        );
+        // A screenshot (no noise) shows no bezel: its mask is the one polarity per tile.
+        let clean = GrayImage::from_fn(132, 66, |x, _| Luma([if x < 50 { 25 } else { 220 }]));
+        let mut one = clean.clone();
+        one.put_pixel(0, 0, Luma([26]));
+        assert!(is_flat(&clean) && is_flat(&one) && !is_flat(&img));
     }
 }

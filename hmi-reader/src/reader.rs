@@ -326,7 +326,12 @@ impl Reader {
             .transpose()?;
         let view = rect.as_ref().map_or(img, |r| &r.image);
         let gray = to_gray(view);
-        let boxes = segment_lines(&gray, &opts.segment);
+        // A tracked box is a camera's; otherwise a screenshot is told by its flat runs.
+        let segment = SegmentOptions {
+            camera: Some(opts.rectify == Rectify::Crop || !rectify::looks_like_screenshot(img)),
+            ..opts.segment
+        };
+        let boxes = segment_lines(&gray, &segment);
         let crops: Vec<(BBox, GrayImage, f32)> = boxes
             .iter()
             .map(|b| {

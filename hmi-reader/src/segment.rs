@@ -20,7 +20,7 @@
 //!    higher contrast does not part (a status line glued to the outlines of soft keys below it)
 //!    is cut again without its outlines: the tall, sparse ink components in it.
 
-use crate::binarize::local_contrast_mask;
+use crate::binarize::{is_flat, local_contrast_mask_on};
 use crate::geometry::{BBox, PixRect};
 use image::GrayImage;
 
@@ -62,6 +62,11 @@ pub struct SegmentOptions {
     /// ... and at least this share of its columns has no ink (the gaps between words; an edge
     /// is unbroken).
     pub min_gaps_small: f32,
+    /// Whether the image comes from a camera (its tiles of two flat backgrounds, a bezel beside
+    /// a screen's corner, are marked pixel by pixel: `binarize::local_contrast_mask_on`) or is a
+    /// screenshot; `None`: told by the image's own flatness (`binarize::is_flat`). A camera's
+    /// compressed video can be as flat as a screenshot, so a caller that knows says so.
+    pub camera: Option<bool>,
 }
 
 impl Default for SegmentOptions {
@@ -81,6 +86,7 @@ impl Default for SegmentOptions {
             max_density_small: 0.72,
             max_drift_small: 0.3,
             min_gaps_small: 0.05,
+            camera: None,
         }
     }
 }
@@ -117,15 +123,17 @@ pub struct Leaf {
 
 /// The ink map of a gray image with the options' window and contrast.
 pub fn ink_mask(gray: &GrayImage, opts: &SegmentOptions) -> GrayImage {
-    let (window, delta) = mask_params(gray, opts);
-    local_contrast_mask(gray, window, delta)
+    let (window, delta, camera) = mask_params(gray, opts);
+    local_contrast_mask_on(gray, window, delta, camera)
 }
 
-/// The local-mean window and the contrast of the ink map of `gray`.
-fn mask_params(gray: &GrayImage, opts: &SegmentOptions) -> (u32, u8) {
+/// The local-mean window and the contrast of the ink map of `gray`, and whether it is a camera
+/// image (not a screenshot: see [`local_contrast_mask_on`]).
+fn mask_params(gray: &GrayImage, opts: &SegmentOptions) -> (u32, u8, bool) {
     let side = gray.width().min(gray.height()) as f32;
     let window = ((side * opts.window_frac) as u32).clamp(9, 81) | 1;
-    (window, opts.min_delta.max(noise_delta(gray)))
+    let camera = opts.camera.unwrap_or_else(|| !is_flat(gray));
+    (window, opts.min_delta.max(noise_delta(gray)), camera)
 }
 
 /// Clears straight ink runs too long for a character stroke: horizontal runs longer than
@@ -218,7 +226,7 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
         return Vec::new();
     }
     let params = mask_params(gray, opts);
-    let mut mask = local_contrast_mask(gray, params.0, params.1);
+    let mut mask = local_contrast_mask_on(gray, params.0, params.1, params.2);
     remove_rules(&mut mask);
     let full = PixRect {
         x0: 0,
@@ -290,7 +298,7 @@ const SPARSE_BAR_DENSITY: f32 = 0.2;
 /// contrast whose text leaves are all at most 1.3 line heights high replaces it with them.
 fn recut_at_higher_contrast(
     gray: &GrayImage,
-    (window, delta): (u32, u8),
+    (window, delta, camera): (u32, u8, bool),
     r: PixRect,
     density: f32,
     opts: &SegmentOptions,
@@ -319,7 +327,7 @@ fn recut_at_higher_contrast(
         let Ok(d) = u8::try_from(u16::from(delta) * k) else {
             break;
         };
-        let mut mask = local_contrast_mask(&crop, window, d);
+        let mut mask = local_contrast_mask_on(&crop, window, d, camera);
         remove_rules(&mut mask);
         let mut pieces = Vec::new();
         cut(&mask, inner, opts, line_h, 0, &mut pieces);
