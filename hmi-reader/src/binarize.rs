@@ -250,7 +250,9 @@ pub fn local_contrast_mask_on(img: &GrayImage, window: u32, delta: u8, camera: b
             };
             let (lo, median, hi) = (at(0.005), at(0.5), at(0.995));
             light[ty * tw + tx] = hi - median > median - lo;
-            split[ty * tw + tx] = two_backgrounds(&hist, around().map(|t| &tile_hists[t]));
+            if camera {
+                split[ty * tw + tx] = two_backgrounds(&hist, around().map(|t| &tile_hists[t]));
+            }
         }
     }
     let mut out = GrayImage::new(w as u32, h as u32);
