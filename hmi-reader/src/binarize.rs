@@ -348,9 +348,6 @@ const TWO_BACKGROUNDS_SHARE: f64 = 0.3;
 /// ...and the two classes' means lie at least this far apart (gray levels): glare and shading
 /// split a plain background into two classes closer than this.
 const TWO_BACKGROUNDS_CONTRAST: f64 = 60.0;
-/// The width (pixels) of the blurred edge between two backgrounds that is not ink.
-const EDGE_DEPTH: u8 = 4;
-
 /// ...and at most this share of it lies between them (within a quarter of their contrast of the
 /// Otsu level): two flat backgrounds leave only their edge and the text there, while a third
 /// shade between them (a gray title bar between a light housing and a dark screen) would be
@@ -360,6 +357,8 @@ const MID_TONES: f64 = 0.1;
 /// a bar (a title bar, a listing's current-line bar) is thinner than a tile and is the
 /// background of the text on it, which one polarity for the neighbourhood reads.
 const PURE_TILE: u64 = 90;
+/// The width (pixels) of the blurred edge between two backgrounds that is not ink.
+const EDGE_DEPTH: u8 = 4;
 
 /// The Otsu split of a tile's neighbourhood histogram (`hist`, the sum of `tiles`, the
 /// histograms of the tile and its neighbours) and whether it is two backgrounds.
