@@ -427,18 +427,21 @@ fn by_background_around(
     let tw = w.div_ceil(tile);
     let raw = img.as_raw();
     let tile_of = |x: usize, y: usize| split[(y / tile) * tw + x / tile];
-    let light = GrayImage::from_fn(w as u32, h as u32, |x, y| {
-        let v = raw[y as usize * w + x as usize];
-        image::Luma([u8::from(v > tile_of(x as usize, y as usize).level)])
-    });
-    let light_sum = GrayImage::from_fn(w as u32, h as u32, |x, y| {
-        let v = raw[y as usize * w + x as usize];
-        image::Luma([if v > tile_of(x as usize, y as usize).level {
-            v
-        } else {
-            0
-        }])
-    });
+    // The light class's pixels (1) and their values, for their counts and sums in each window.
+    let (mut light, mut light_sum) = (
+        GrayImage::new(w as u32, h as u32),
+        GrayImage::new(w as u32, h as u32),
+    );
+    for (i, ((l, s), &v)) in light
+        .iter_mut()
+        .zip(light_sum.iter_mut())
+        .zip(raw)
+        .enumerate()
+    {
+        if v > tile_of(i % w, i / w).level {
+            (*l, *s) = (1, v);
+        }
+    }
     let (count, sum) = (Integral::new(&light), Integral::new(&light_sum));
     let d = i64::from(d);
     // Per pixel of a split tile: its ink (dark ink on a light background, or light on dark) and

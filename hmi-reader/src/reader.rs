@@ -71,14 +71,15 @@ pub enum Rectify {
 /// cells (59–62 %), and an AXIS-like screen's plot, the largest panel found instead, is 22 %.
 pub const SCREEN_IN_CROP: f32 = 0.35;
 
-/// The quad to read `img` through, if any, as `rectify` asks.
-fn screen_quad(img: &RgbImage, rectify: Rectify) -> Option<Quad> {
+/// The quad to read `img` through, if any, as `rectify` asks (`screenshot`: whether `img` is
+/// one, [`rectify::looks_like_screenshot`]).
+fn screen_quad(img: &RgbImage, rectify: Rectify, screenshot: bool) -> Option<Quad> {
     match rectify {
         Rectify::Off => None,
         Rectify::Quad(q) => Some(q),
         Rectify::On => rectify::find_screen(img, 0.1),
         Rectify::Crop => rectify::find_screen(img, SCREEN_IN_CROP),
-        Rectify::Auto if rectify::looks_like_screenshot(img) => None,
+        Rectify::Auto if screenshot => None,
         Rectify::Auto => rectify::find_screen(img, 0.1),
     }
 }
@@ -321,14 +322,15 @@ impl Reader {
         opts: &ReadOptions,
     ) -> Result<HmiReading, ReaderError> {
         check_size(img)?;
-        let rect = screen_quad(img, opts.rectify)
+        // A tracked box is a camera's; otherwise a screenshot is told by its flat runs.
+        let screenshot = opts.rectify != Rectify::Crop && rectify::looks_like_screenshot(img);
+        let rect = screen_quad(img, opts.rectify, screenshot)
             .map(|q| rectify::warp_screen(img, q))
             .transpose()?;
         let view = rect.as_ref().map_or(img, |r| &r.image);
         let gray = to_gray(view);
-        // A tracked box is a camera's; otherwise a screenshot is told by its flat runs.
         let segment = SegmentOptions {
-            camera: Some(opts.rectify == Rectify::Crop || !rectify::looks_like_screenshot(img)),
+            camera: Some(!screenshot),
             ..opts.segment
         };
         let boxes = segment_lines(&gray, &segment);
@@ -523,15 +525,16 @@ mod tests {
             };
             span(&xs) * span(&ys) / (400.0 * 300.0)
         };
-        let crop = screen_quad(&img, Rectify::Crop).expect("the screen");
+        let crop = screen_quad(&img, Rectify::Crop, false).expect("the screen");
         assert!((0.55..0.65).contains(&area(crop)), "{crop:?}");
         // Without the screen's outline (it leaves the box), the panel is not taken for it.
         let no_outline = RgbImage::from_fn(400, 300, |x, y| {
             let panel = (140..340).contains(&x) && (60..180).contains(&y);
             image::Rgb(if panel { [20, 20, 20] } else { [225, 225, 225] })
         });
-        assert_eq!(screen_quad(&no_outline, Rectify::Crop), None);
-        let any = screen_quad(&no_outline, Rectify::On).expect("the panel, for a plain search");
+        assert_eq!(screen_quad(&no_outline, Rectify::Crop, false), None);
+        let any =
+            screen_quad(&no_outline, Rectify::On, false).expect("the panel, for a plain search");
         assert!(area(any) < 0.25, "{any:?}");
     }
 
