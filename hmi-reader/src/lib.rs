@@ -30,7 +30,7 @@ pub use line_input::{INPUT_HEIGHT, LineInput, MAX_WIDTH, prepare_line};
 pub use reader::Rectify;
 pub use reader::{
     HmiReading, Phrases, ReadOptions, Reader, SCREEN_IN_CROP, SMALL_TEXT_BELOW, TextLine,
-    rescore_as_phrase, rescoring_phrases,
+    mode_line_phrases, rescore_as_phrase, rescore_on_mode_line, rescoring_phrases,
 };
 pub use recognizer::{
     ALPHABET, BUILD_AFTER, Decoder, MAX_PLANS, PLAN_STEP, PlanCache, PlanStats, Recognizer,

@@ -9,7 +9,7 @@ use crate::line_input::prepare_line;
 use crate::recognizer::{Decoder, Recognizer};
 use crate::rectify::{self, Quad};
 use crate::segment::{SegmentOptions, segment_lines};
-use crate::vocab::{MatchOptions, ScreenFields, Vocabulary, read_fields_on};
+use crate::vocab::{MatchOptions, Region, ScreenFields, Vocabulary, read_fields_on};
 use image::{GrayImage, RgbImage, imageops};
 use serde::Serialize;
 use std::collections::HashSet;
@@ -136,6 +136,10 @@ const RESCORE_MAX_NATS: f64 = 15.0;
 const RESCORE_MARGIN: f64 = 5.0;
 /// The least Levenshtein similarity of the text to a phrase for the phrase to be scored.
 const RESCORE_MIN_SIMILARITY: f64 = 0.4;
+/// A word on a vocabulary's mode line is rescored against its state words and modes however
+/// little of the text it shares, when it decodes to at most this many characters (one word,
+/// not a line of them).
+const MODE_LINE_RESCORE_MAX_CHARS: usize = 14;
 
 /// Phrases a line may be read as ([`rescore_as_phrase`]), each as written and in capitals
 /// (the screen's case is not known), with the capitals kept for comparing.
@@ -190,6 +194,31 @@ pub fn rescoring_phrases(vocabularies: &[Vocabulary]) -> Phrases {
     }))
 }
 
+/// The words a mode line shows (execution states, modes and the buttons it ignores) of each
+/// of `vocabularies` whose mode line holds the point (`x`, `y`), in fractions of the screen.
+pub fn mode_line_phrases(vocabularies: &[Vocabulary], x: f32, y: f32) -> Phrases {
+    Phrases::new(
+        vocabularies
+            .iter()
+            .filter(|v| {
+                v.regions.iter().any(|(r, b)| {
+                    *r == Region::ModeLine
+                        && x >= b[0]
+                        && x < b[0] + b[2]
+                        && y >= b[1]
+                        && y < b[1] + b[3]
+                })
+            })
+            .flat_map(|v| {
+                v.execution
+                    .iter()
+                    .flat_map(|(_, w)| w)
+                    .chain(v.mode.iter().flat_map(|(_, w)| w))
+                    .chain(&v.ignore)
+            }),
+    )
+}
+
 /// Whether `a` and `b` are the same but for one letter at the start or the end (`STOP` and
 /// `ESTOP`, `RUN` and `RUNS`). For short words that is another word, not a misreading (the
 /// matcher's rule too): a clean `STOP` must not become `ESTOP` because its first frames hold a
@@ -215,10 +244,50 @@ pub fn rescore_as_phrase(
     decoded: &str,
     phrases: &Phrases,
 ) -> Option<String> {
+    rescore(
+        recognizer,
+        probs,
+        decoded,
+        phrases,
+        RESCORE_MAX_CHARS,
+        RESCORE_MIN_SIMILARITY,
+    )
+}
+
+/// As [`rescore_as_phrase`], for a word on the mode line, where the screen's layout says a
+/// state word stands: `phrases` ([`mode_line_phrases`]) are scored however little of the text
+/// they share, when the text is one word's length (at most 14 characters). At seed 31's
+/// distance AXIS's `Paused` decodes as `(euner`, 17 % like it, which the prefilter of
+/// [`rescore_as_phrase`] rightly keeps from a listing's labels elsewhere on the screen. The
+/// likelihood's slack and margin still decide.
+pub fn rescore_on_mode_line(
+    recognizer: &Recognizer,
+    probs: &[f32],
+    decoded: &str,
+    phrases: &Phrases,
+) -> Option<String> {
+    rescore(
+        recognizer,
+        probs,
+        decoded,
+        phrases,
+        MODE_LINE_RESCORE_MAX_CHARS,
+        0.0,
+    )
+}
+
+fn rescore(
+    recognizer: &Recognizer,
+    probs: &[f32],
+    decoded: &str,
+    phrases: &Phrases,
+    max_chars: usize,
+    min_similarity: f64,
+) -> Option<String> {
     let text = decoded.split_whitespace().collect::<Vec<_>>().join(" ");
     let upper = text.to_uppercase();
     let n = text.chars().count();
-    if n == 0 || n > RESCORE_MAX_CHARS || phrases.forms.iter().any(|(_, up)| *up == upper) {
+    if n == 0 || n > max_chars || phrases.forms.iter().any(|(_, up)| *up == upper) {
         return None;
     }
     // Only phrases within reach of the text are scored: of about the same length, and with at
@@ -230,7 +299,7 @@ pub fn rescore_as_phrase(
             let m = p.chars().count();
             m + 2 >= n.div_ceil(2)
                 && m <= 2 * n + 2
-                && strsim::normalized_levenshtein(&upper, up) >= RESCORE_MIN_SIMILARITY
+                && strsim::normalized_levenshtein(&upper, up) >= min_similarity
                 && !(m < 6 && one_letter_more_or_less(&upper, up))
         })
         .collect();
@@ -341,7 +410,8 @@ impl Reader {
                 (b, crop, b.h)
             })
             .collect();
-        let mut lines = self.recognize_all(&crops, opts)?;
+        let size = (view.width() as f32, view.height() as f32);
+        let mut lines = self.recognize_all(&crops, opts, Some(size))?;
         lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         for l in &mut lines {
             let [x, y, w, h] = l.bbox.rounded().map(|v| v.max(0) as u32);
@@ -371,7 +441,7 @@ impl Reader {
         // would have (the margins the reader adds, MARGIN_V each side).
         let ink_h = img.height() as f32 / (1.0 + 2.0 * MARGIN_V);
         let background = background_level(&gray, 0, 0, gray.width(), gray.height());
-        let mut lines = self.recognize_all(&[(bbox, gray, ink_h)], opts)?;
+        let mut lines = self.recognize_all(&[(bbox, gray, ink_h)], opts, None)?;
         lines
             .pop()
             .map(|l| TextLine { background, ..l })
@@ -381,10 +451,13 @@ impl Reader {
             })
     }
 
+    /// Recognises each crop. `screen` is the size of the image the crops' boxes lie in when
+    /// that image is the whole screen (where the vocabularies' mode lines are).
     fn recognize_all(
         &self,
         crops: &[(BBox, GrayImage, f32)],
         opts: &ReadOptions,
+        screen: Option<(f32, f32)>,
     ) -> Result<Vec<TextLine>, ReaderError> {
         let threads = match opts.threads {
             0 => std::thread::available_parallelism()
@@ -398,6 +471,15 @@ impl Reader {
         } else {
             Phrases::default()
         };
+        // The mode line's words for a box whose centre lies on a vocabulary's mode line.
+        let on_mode_line = |b: &BBox| -> Option<Phrases> {
+            let (w, h) = screen?;
+            let (x, y) = (
+                (b.x + b.w * 0.5) / w.max(1.0),
+                (b.y + b.h * 0.5) / h.max(1.0),
+            );
+            Some(mode_line_phrases(&opts.vocabularies, x, y)).filter(|p| !p.is_empty())
+        };
         let one = |(bbox, crop, ink_h): &(BBox, GrayImage, f32)| -> Result<TextLine, ReaderError> {
             let input = prepare_line(crop);
             let recognizer = self.recognizer_for(*ink_h);
@@ -408,7 +490,10 @@ impl Reader {
             let rescored = if phrases.is_empty() {
                 None
             } else {
-                rescore_as_phrase(recognizer, &probs, &raw, &phrases)
+                rescore_as_phrase(recognizer, &probs, &raw, &phrases).or_else(|| {
+                    on_mode_line(bbox)
+                        .and_then(|p| rescore_on_mode_line(recognizer, &probs, &raw, &p))
+                })
             };
             let corrected = rescored.or_else(|| {
                 opts.lexicon
@@ -605,6 +690,54 @@ mod tests {
         // Three letters of a four-letter word missing is not a misreading.
         let l = frames(&rec, "---L----", &[]);
         assert_eq!(rescore_as_phrase(&rec, &l, "L", &phrases), None);
+    }
+
+    #[test]
+    fn a_word_on_the_mode_line_is_rescored_however_little_of_it_was_read() {
+        let rec = Recognizer::bundled().unwrap();
+        // `Paused` whose frames each lean to another letter, as seed 31's at 5 px: it decodes
+        // as `(euner`, too unlike the word for the prefilter of the rest of the screen.
+        let mix = [(1, '(', 0.5), (3, 'e', 0.5), (7, 'n', 0.5), (11, 'r', 0.5)];
+        let p = frames(&rec, "-P-a-u-s-e-d-", &mix);
+        let decoded = rec.decode(&p, Decoder::Greedy).text();
+        assert_eq!(decoded, "(euner");
+        let v = [Vocabulary::bundled("linuxcnc").unwrap()];
+        assert_eq!(
+            rescore_as_phrase(&rec, &p, &decoded, &rescoring_phrases(&v)),
+            None
+        );
+        // AXIS's status bar is at the bottom left: there, the state words are scored.
+        let on_bar = mode_line_phrases(&v, 0.1, 0.96);
+        assert!(on_bar.forms().any(|f| f == "Running"));
+        assert_eq!(
+            rescore_on_mode_line(&rec, &p, &decoded, &on_bar).as_deref(),
+            Some("Paused")
+        );
+        // Off the bar, no words; nor a vocabulary without a mode line.
+        assert!(mode_line_phrases(&v, 0.1, 0.5).is_empty());
+        assert!(mode_line_phrases(&v, 0.8, 0.96).is_empty());
+        let mut no_regions = v[0].clone();
+        no_regions.regions.clear();
+        assert!(mode_line_phrases(&[no_regions], 0.1, 0.96).is_empty());
+        // A line longer than a word is left as decoded, even on the bar, however faint the
+        // rest of it: `Vel: 0.00` after the word, each of its frames nearly a blank.
+        let path = "-P-a-u-s-e-d- -V-e-l-:- -0-.-0-0-";
+        let mut long = frames(&rec, path, &mix);
+        let k = rec.classes();
+        for t in 13..path.len() {
+            let row = &mut long[t * k..(t + 1) * k];
+            if let Some(c) = (1..k).find(|&c| row[c] > 0.9) {
+                row[c] = 0.50;
+                row[0] = 0.48;
+            }
+        }
+        let text = rec.decode(&long, Decoder::Greedy).text();
+        assert_eq!(text, "(euner Vel: 0.00");
+        assert_eq!(rescore_on_mode_line(&rec, &long, &text, &on_bar), None);
+        // The likelihood still decides: frames that hold another word are not made a state.
+        let dro = frames(&rec, "-X-:- -1-2-", &[]);
+        let text = rec.decode(&dro, Decoder::Greedy).text();
+        assert_eq!(rescore_on_mode_line(&rec, &dro, &text, &on_bar), None);
     }
 
     #[test]

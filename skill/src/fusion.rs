@@ -281,6 +281,18 @@ impl Fuser {
                 running: running(None),
                 found: false,
             });
+        } else if obs.execution == Execution::Active {
+            // A frame that saw the machine run, though it found no block: the stop before it
+            // and the one after may be at different blocks ([`Fuser::block_at`] looks no
+            // further than it).
+            self.blocks_seen.push_back(Sighting {
+                number: None,
+                read: None,
+                commanded: None,
+                at: newest,
+                running: true,
+                found: false,
+            });
         }
         // A sighting refines frames up to BLOCK_MEMORY_S from it, and the window reaches back
         // `window_seconds` at most.
@@ -754,6 +766,16 @@ mod tests {
             _ => paused(i),
         }));
         assert_eq!(states, vec![Unknown]);
+        // The bar found on a G01 block in a feed hold, then the machine seen running (no
+        // block found), then paused again (seed 72 at 23.9 s, an M01 whose bar line was not
+        // read): the running frames stand between, so the second pause is not that feed hold.
+        let states = states_after_active((6..40).map(|i| match i {
+            8 => on_bar(i, FeedHold, 400, "N0400 G01 Z-5.032 F225"),
+            6..=13 => paused(i),
+            14..=21 => obs(i, Active),
+            _ => paused(i),
+        }));
+        assert_eq!(states, vec![FeedHold, Active, Unknown]);
         // A word that names one state only is taken without a block, as before.
         let states = states_after_active((6..30).map(|i| obs(i, FeedHold)));
         assert_eq!(states, vec![FeedHold]);

@@ -130,6 +130,13 @@ const ALARM_WORDS: &[&str] = &[
 
 const AXES: &str = "XYZABCUVW";
 
+/// The least line confidence for a state word read exactly on the mode line, where the
+/// screen's layout puts it, to count (elsewhere [`MatchOptions::min_score`]). AXIS's status
+/// word at 5–6 px decodes exactly as its word with character confidences of 0.3–0.5: on the
+/// six AXIS-like rendered recordings (both renderings, from 19 s), 73 such reads named the
+/// state the screen showed and none another; below 0.3, 1 of 7 was wrong (BENCHMARKS.md).
+pub const MODE_LINE_MIN_SCORE: f32 = 0.3;
+
 /// Reads the lines with the best-fitting of `vocabularies` (the one whose words explain most of
 /// the screen; ties go to the first), without screen regions (for lines whose place on the
 /// screen is not known, such as crops); [`read_fields_on`] uses them.
@@ -321,16 +328,44 @@ fn read_with(
         let mut used = vec![false; toks.len()];
         let states_before = c.states.len();
         let min_sim = c.o.min_similarity;
-        phrases(&mut c, &tables, i, &toks, &mut used, min_sim, false);
+        let on_mode_line = region == Some(Region::ModeLine);
+        phrases(
+            &mut c,
+            &tables,
+            i,
+            &toks,
+            &mut used,
+            min_sim,
+            false,
+            on_mode_line,
+        );
         // On the mode line a state word is expected: when none matched, state words match more
         // tolerantly there (a second pass, so it never overrides a closer match).
         if region == Some(Region::ModeLine) && c.states.len() == states_before {
-            phrases(&mut c, &tables, i, &toks, &mut used, min_sim - 0.1, true);
+            phrases(
+                &mut c,
+                &tables,
+                i,
+                &toks,
+                &mut used,
+                min_sim - 0.1,
+                true,
+                true,
+            );
         }
         // On the alarm line, a misread state word ("FEED HOLD" read as "TEED HO0") must not
         // become an alarm message: a looser match to a state word or mode comes first.
         if region == Some(Region::AlarmLine) && !used.iter().any(|u| *u) {
-            phrases(&mut c, &tables, i, &toks, &mut used, min_sim - 0.2, true);
+            phrases(
+                &mut c,
+                &tables,
+                i,
+                &toks,
+                &mut used,
+                min_sim - 0.2,
+                true,
+                false,
+            );
         }
         match region {
             Some(Region::AlarmLine)
@@ -702,6 +737,9 @@ impl<'v> Tables<'v> {
 
 /// Matches state, mode, ignored and marker phrases (only state phrases when `states_only`),
 /// longest first, each on tokens not yet used, fuzzily down to `min_sim`.
+/// Matches the vocabulary's phrases on line `i`. On the mode line (`mode_line`) a state word
+/// read exactly counts from [`MODE_LINE_MIN_SCORE`].
+#[allow(clippy::too_many_arguments)]
 fn phrases(
     c: &mut Ctx<'_>,
     t: &Tables<'_>,
@@ -710,6 +748,7 @@ fn phrases(
     used: &mut [bool],
     min_sim: f64,
     states_only: bool,
+    mode_line: bool,
 ) {
     let conf = c.lines[i].confidence;
     for (phrase, meaning) in &t.phrases {
@@ -742,7 +781,12 @@ fn phrases(
         let Some((s, sim)) = best else { continue };
         used[s..s + k].iter_mut().for_each(|u| *u = true);
         let score = sim as f32 * conf;
-        if score < c.o.min_score {
+        let floor = if mode_line && sim >= 1.0 && matches!(meaning, Meaning::State(_)) {
+            MODE_LINE_MIN_SCORE.min(c.o.min_score)
+        } else {
+            c.o.min_score
+        };
+        if score < floor {
             continue;
         }
         match meaning {

@@ -643,3 +643,25 @@ fn a_seven_segment_panel_is_read_with_the_dro_words() {
         ("dro", Execution::FeedHold)
     );
 }
+
+#[test]
+fn a_state_word_read_exactly_on_the_mode_line_counts_at_a_lower_confidence() {
+    // AXIS's status word at 5–6 px decodes exactly, yet with character confidences of 0.3–0.5.
+    let axis = [Vocabulary::bundled("linuxcnc").unwrap()];
+    let screen = BBox::new(0.0, 0.0, 1280.0, 800.0);
+    let at = |text: &str, fx: f32, fy: f32, confidence: f32| {
+        let l = line(text, fx * 1280.0, fy * 800.0 - 10.0, confidence);
+        read_fields_on(&[l], screen, &axis, &MatchOptions::default())
+    };
+    assert_eq!(at("Running", 0.02, 0.96, 0.4).execution, Execution::Active);
+    // The same read elsewhere on the screen, where no state word is expected, does not count.
+    assert_eq!(at("Running", 0.02, 0.5, 0.4).execution, Execution::Unknown);
+    // Nor does a word read only nearly (`Runnin`) at that confidence, nor one under the floor.
+    assert_eq!(at("Runnin", 0.02, 0.96, 0.4).execution, Execution::Unknown);
+    assert_eq!(
+        at("Running", 0.02, 0.96, 0.25).execution,
+        Execution::Unknown
+    );
+    // At the usual confidence the word counts anywhere.
+    assert_eq!(at("Running", 0.02, 0.5, 0.6).execution, Execution::Active);
+}
