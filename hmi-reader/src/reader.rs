@@ -244,20 +244,13 @@ pub fn rescore_as_phrase(
     decoded: &str,
     phrases: &Phrases,
 ) -> Option<String> {
-    rescore(
-        recognizer,
-        probs,
-        decoded,
-        phrases,
-        RESCORE_MAX_CHARS,
-        RESCORE_MIN_SIMILARITY,
-    )
+    rescore(recognizer, probs, decoded, phrases, ANYWHERE)
 }
 
 /// As [`rescore_as_phrase`], for a word on the mode line, where the screen's layout says a
 /// state word stands: `phrases` ([`mode_line_phrases`]) are scored however little of the text
 /// they share, when the text is one word's length (at most 14 characters). At seed 31's
-/// distance AXIS's `Paused` decodes as `(euner`, 17 % like it, which the prefilter of
+/// distance AXIS's `Paused` decodes as `(euner`, 33 % like it, which the prefilter of
 /// [`rescore_as_phrase`] rightly keeps from a listing's labels elsewhere on the screen. The
 /// likelihood's slack and margin still decide.
 pub fn rescore_on_mode_line(
@@ -266,28 +259,38 @@ pub fn rescore_on_mode_line(
     decoded: &str,
     phrases: &Phrases,
 ) -> Option<String> {
-    rescore(
-        recognizer,
-        probs,
-        decoded,
-        phrases,
-        MODE_LINE_RESCORE_MAX_CHARS,
-        0.0,
-    )
+    rescore(recognizer, probs, decoded, phrases, ON_MODE_LINE)
 }
+
+/// Which lines are rescored, and against which phrases: the longest decoded text (characters)
+/// and the least similarity of a phrase to it.
+#[derive(Clone, Copy)]
+struct Reach {
+    max_chars: usize,
+    min_similarity: f64,
+}
+
+const ANYWHERE: Reach = Reach {
+    max_chars: RESCORE_MAX_CHARS,
+    min_similarity: RESCORE_MIN_SIMILARITY,
+};
+
+const ON_MODE_LINE: Reach = Reach {
+    max_chars: MODE_LINE_RESCORE_MAX_CHARS,
+    min_similarity: 0.0,
+};
 
 fn rescore(
     recognizer: &Recognizer,
     probs: &[f32],
     decoded: &str,
     phrases: &Phrases,
-    max_chars: usize,
-    min_similarity: f64,
+    reach: Reach,
 ) -> Option<String> {
     let text = decoded.split_whitespace().collect::<Vec<_>>().join(" ");
     let upper = text.to_uppercase();
     let n = text.chars().count();
-    if n == 0 || n > max_chars || phrases.forms.iter().any(|(_, up)| *up == upper) {
+    if n == 0 || n > reach.max_chars || phrases.forms.iter().any(|(_, up)| *up == upper) {
         return None;
     }
     // Only phrases within reach of the text are scored: of about the same length, and with at
@@ -299,7 +302,7 @@ fn rescore(
             let m = p.chars().count();
             m + 2 >= n.div_ceil(2)
                 && m <= 2 * n + 2
-                && strsim::normalized_levenshtein(&upper, up) >= min_similarity
+                && strsim::normalized_levenshtein(&upper, up) >= reach.min_similarity
                 && !(m < 6 && one_letter_more_or_less(&upper, up))
         })
         .collect();

@@ -45,6 +45,11 @@ pub struct LineSeen {
     pub confidence: f32,
     /// Left, top, width, height in the frame.
     pub bbox: [f32; 4],
+    /// The text as the recogniser decoded it, when the reader read the line as a phrase of
+    /// the vocabulary instead (`(euner` for `Paused`), so a person checking a reading sees
+    /// both.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub raw_text: Option<String>,
 }
 
 /// The newest frame the pipeline handled.

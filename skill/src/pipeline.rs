@@ -682,6 +682,7 @@ fn read_loop(
                                         l.bbox.w * scale,
                                         l.bbox.h * scale,
                                     ],
+                                    raw_text: l.raw_text.clone(),
                                 })
                                 .collect();
                             if keep_readings {

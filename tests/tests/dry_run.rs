@@ -141,6 +141,15 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
         }
     }
     assert!(right >= 10 * wrong.max(1), "{right} right, {wrong} wrong");
+    // A line the reader read as a vocabulary phrase keeps what it decoded beside it (at the
+    // demo's distance the status word decodes garbled, as `OLE` for `IDLE`).
+    let rescored: Vec<(&str, &str)> = per_frame
+        .iter()
+        .flat_map(|r| r["lines"].as_array().unwrap())
+        .filter_map(|l| Some((l["text"].as_str()?, l["raw_text"].as_str()?)))
+        .collect();
+    assert!(!rescored.is_empty(), "no line kept its decoded text");
+    assert!(rescored.iter().all(|(t, raw)| t != raw), "{rescored:?}");
     // The annotated video has every frame.
     let probe = tend()
         .arg("frames")

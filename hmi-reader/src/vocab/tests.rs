@@ -665,3 +665,22 @@ fn a_state_word_read_exactly_on_the_mode_line_counts_at_a_lower_confidence() {
     // At the usual confidence the word counts anywhere.
     assert_eq!(at("Running", 0.02, 0.5, 0.6).execution, Execution::Active);
 }
+
+#[test]
+fn linuxcnc_interpreter_errors_are_alarms() {
+    // An AXIS screen stopped by the interpreter shows its error on the status bar, read at
+    // 6 px with a letter or two wrong (seed 52 at 27.5 s); the line below it is the feed.
+    let f = read(
+        "linuxcnc",
+        &["Azc radiurs too small to roach ond pott", "Vel: 0.00"],
+    );
+    assert_eq!(f.execution, Execution::Alarm);
+    assert_eq!(
+        f.fields.alarms[0].text,
+        "Azc radiurs too small to roach ond pott"
+    );
+    assert_eq!(
+        read("linuxcnc", &["Unknown g code used"]).execution,
+        Execution::Alarm
+    );
+}
