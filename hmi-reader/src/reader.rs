@@ -293,8 +293,9 @@ fn rescore(
     if n == 0 || n > reach.max_chars || phrases.forms.iter().any(|(_, up)| *up == upper) {
         return None;
     }
-    // Only phrases within reach of the text are scored: of about the same length, and with at
-    // least 40 % of their letters in common (OLE – IDLE 50 %, AUNIONG – RUNNING 57 %).
+    // Only phrases within reach of the text are scored: of about the same length, and (but on
+    // the mode line) with at least 40 % of their letters in common (OLE – IDLE 50 %, AUNIONG –
+    // RUNNING 57 %).
     let near: Vec<&(String, String)> = phrases
         .forms
         .iter()
