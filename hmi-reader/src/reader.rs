@@ -200,15 +200,7 @@ pub fn mode_line_phrases(vocabularies: &[Vocabulary], x: f32, y: f32) -> Phrases
     Phrases::new(
         vocabularies
             .iter()
-            .filter(|v| {
-                v.regions.iter().any(|(r, b)| {
-                    *r == Region::ModeLine
-                        && x >= b[0]
-                        && x < b[0] + b[2]
-                        && y >= b[1]
-                        && y < b[1] + b[3]
-                })
-            })
+            .filter(|v| v.region_at(x, y) == Some(Region::ModeLine))
             .flat_map(|v| {
                 v.execution
                     .iter()

@@ -182,10 +182,7 @@ fn region_of(line: &TextLine, screen: Option<BBox>, v: &Vocabulary) -> Option<Re
     let screen = screen?;
     let cx = (line.bbox.x + line.bbox.w * 0.5 - screen.x) / screen.w.max(1e-6);
     let cy = (line.bbox.y + line.bbox.h * 0.5 - screen.y) / screen.h.max(1e-6);
-    v.regions
-        .iter()
-        .find(|(_, b)| cx >= b[0] && cx < b[0] + b[2] && cy >= b[1] && cy < b[1] + b[3])
-        .map(|(r, _)| *r)
+    v.region_at(cx, cy)
 }
 
 /// Strips a listing's line-number prefix (`12: N10 G1 ...` in AXIS) and reads the rest as a
@@ -341,7 +338,7 @@ fn read_with(
         );
         // On the mode line a state word is expected: when none matched, state words match more
         // tolerantly there (a second pass, so it never overrides a closer match).
-        if region == Some(Region::ModeLine) && c.states.len() == states_before {
+        if on_mode_line && c.states.len() == states_before {
             phrases(
                 &mut c,
                 &tables,
@@ -735,10 +732,9 @@ impl<'v> Tables<'v> {
     }
 }
 
-/// Matches state, mode, ignored and marker phrases (only state phrases when `states_only`),
-/// longest first, each on tokens not yet used, fuzzily down to `min_sim`.
-/// Matches the vocabulary's phrases on line `i`. On the mode line (`mode_line`) a state word
-/// read exactly counts from [`MODE_LINE_MIN_SCORE`].
+/// Matches state, mode, ignored and marker phrases on line `i` (only state phrases when
+/// `states_only`), longest first, each on tokens not yet used, fuzzily down to `min_sim`. On the
+/// mode line (`mode_line`) a state word read exactly counts from [`MODE_LINE_MIN_SCORE`].
 #[allow(clippy::too_many_arguments)]
 fn phrases(
     c: &mut Ctx<'_>,

@@ -277,6 +277,15 @@ impl Vocabulary {
         })
     }
 
+    /// The first of the vocabulary's regions that holds the point (`x`, `y`), in fractions of
+    /// the screen.
+    pub fn region_at(&self, x: f32, y: f32) -> Option<Region> {
+        self.regions
+            .iter()
+            .find(|(_, b)| x >= b[0] && x < b[0] + b[2] && y >= b[1] && y < b[1] + b[3])
+            .map(|(r, _)| *r)
+    }
+
     /// Adds another vocabulary's words (a user's table) to this one. The family and name stay;
     /// `numeric_codes` and `marked_listing` are switched on when the other one asks for them.
     pub fn extend(&mut self, other: Vocabulary) {
