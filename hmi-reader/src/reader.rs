@@ -8,7 +8,7 @@ use crate::lexicon::Lexicon;
 use crate::line_input::prepare_line;
 use crate::recognizer::{Decoder, Recognizer};
 use crate::rectify::{self, Quad};
-use crate::segment::{SegmentOptions, segment_lines};
+use crate::segment::{SegmentOptions, segment_leaves, small_word_blob};
 use crate::vocab::{MatchOptions, Region, ScreenFields, Vocabulary, read_fields_on};
 use image::{GrayImage, RgbImage, imageops};
 use serde::Serialize;
@@ -45,6 +45,10 @@ pub struct HmiReading {
     /// The screen's corners in the input image when the input was rectified.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub screen: Option<Quad>,
+    /// Whether those corners are the ones the caller carried over ([`Reader::read_screen_or`])
+    /// because none were found in this image.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub screen_carried: bool,
 }
 
 /// Whether and how to rectify the input.
@@ -82,6 +86,34 @@ fn screen_quad(img: &RgbImage, rectify: Rectify, screenshot: bool) -> Option<Qua
         Rectify::Auto if screenshot => None,
         Rectify::Auto => rectify::find_screen(img, 0.1),
     }
+}
+
+/// A line's crop for the recogniser: its box, its gray pixels with margins, its ink height, and
+/// whether it is a word blob on the mode line that is kept only if it reads as one of its words.
+struct LineCrop {
+    bbox: BBox,
+    gray: GrayImage,
+    ink_h: f32,
+    tentative: bool,
+}
+
+/// The centre of `b` as fractions of `screen`'s width and height.
+fn fraction_of(b: &BBox, screen: BBox) -> (f32, f32) {
+    (
+        (b.x + b.w * 0.5 - screen.x) / screen.w.max(1.0),
+        (b.y + b.h * 0.5 - screen.y) / screen.h.max(1.0),
+    )
+}
+
+/// The axis-aligned box around a quad's corners.
+fn quad_bounds(q: &Quad) -> BBox {
+    let (x0, x1) = q
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = q
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    BBox::new(x0, y0, (x1 - x0).max(0.0), (y1 - y0).max(0.0))
 }
 
 /// Options of a read.
@@ -168,6 +200,16 @@ impl Phrases {
             }
         }
         Self { forms }
+    }
+
+    /// Whether `text` is one of the phrases (in any case, runs of spaces collapsed).
+    pub fn contains(&self, text: &str) -> bool {
+        let upper = text
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+            .to_uppercase();
+        self.forms.iter().any(|(_, up)| *up == upper)
     }
 
     /// No phrases.
@@ -386,35 +428,68 @@ impl Reader {
         img: &RgbImage,
         opts: &ReadOptions,
     ) -> Result<HmiReading, ReaderError> {
+        self.read_screen_or(img, opts, None)
+    }
+
+    /// Reads a whole screen; when rectifying finds no screen in it, `carried` (corners in `img`,
+    /// where an earlier frame found them: a tracked box holds its screen at the same place) tells
+    /// where the screen lies for its layout's regions. The image is then read as it is, not
+    /// warped: resampling would blur text a few pixels high.
+    pub fn read_screen_or(
+        &self,
+        img: &RgbImage,
+        opts: &ReadOptions,
+        carried: Option<Quad>,
+    ) -> Result<HmiReading, ReaderError> {
         check_size(img)?;
         // A tracked box is a camera's; otherwise a screenshot is told by its flat runs.
         let screenshot = opts.rectify != Rectify::Crop && rectify::looks_like_screenshot(img);
-        let rect = screen_quad(img, opts.rectify, screenshot)
-            .map(|q| rectify::warp_screen(img, q))
-            .transpose()?;
+        let found = screen_quad(img, opts.rectify, screenshot);
+        let carried = carried.filter(|_| found.is_none());
+        let rect = found.map(|q| rectify::warp_screen(img, q)).transpose()?;
         let view = rect.as_ref().map_or(img, |r| &r.image);
+        // Where the screen lies in the view: all of it when straightened (or taken whole),
+        // else the carried corners' bounding box.
+        let screen = carried.as_ref().map_or(
+            BBox::new(0.0, 0.0, view.width() as f32, view.height() as f32),
+            quad_bounds,
+        );
         let gray = to_gray(view);
         let segment = SegmentOptions {
             camera: Some(!screenshot),
             ..opts.segment
         };
-        let boxes = segment_lines(&gray, &segment);
-        let crops: Vec<(BBox, GrayImage, f32)> = boxes
-            .iter()
-            .map(|b| {
-                let (b, crop) = crop_with_margin(&gray, *b);
-                (b, crop, b.h)
+        // The text lines, and the word blobs where the layout puts the status word (read, and
+        // kept only if they read as one of its words).
+        let on_mode_line = |b: &BBox| {
+            let (x, y) = fraction_of(b, screen);
+            opts.vocabularies
+                .iter()
+                .any(|v| v.region_at(x, y) == Some(Region::ModeLine))
+        };
+        let crops: Vec<LineCrop> = segment_leaves(&gray, &segment)
+            .into_iter()
+            .filter_map(|l| {
+                let tentative = !l.is_text;
+                (l.is_text || (small_word_blob(&l.features, &segment) && on_mode_line(&l.bbox)))
+                    .then(|| {
+                        let (bbox, gray) = crop_with_margin(&gray, l.bbox);
+                        LineCrop {
+                            bbox,
+                            gray,
+                            ink_h: bbox.h,
+                            tentative,
+                        }
+                    })
             })
             .collect();
-        let size = (view.width() as f32, view.height() as f32);
-        let mut lines = self.recognize_all(&crops, opts, Some(size))?;
+        let mut lines = self.recognize_all(&crops, opts, Some(screen))?;
         lines.retain(|l| !l.text.trim().is_empty() && l.confidence >= opts.min_confidence);
         for l in &mut lines {
             let [x, y, w, h] = l.bbox.rounded().map(|v| v.max(0) as u32);
             l.background = background_level(&gray, x, y, w, h);
         }
-        // Fields first, in the screen's own coordinates (where the vocabularies' regions are).
-        let screen = BBox::new(0.0, 0.0, view.width() as f32, view.height() as f32);
+        // Fields first, in the view's coordinates (where the vocabularies' regions are).
         let fields = read_fields_on(&lines, screen, &opts.vocabularies, &opts.matching);
         if let Some(r) = &rect {
             for l in &mut lines {
@@ -424,7 +499,8 @@ impl Reader {
         Ok(HmiReading {
             lines,
             fields,
-            screen: rect.map(|r| r.quad),
+            screen: rect.map(|r| r.quad).or(carried),
+            screen_carried: carried.is_some(),
         })
     }
 
@@ -437,7 +513,13 @@ impl Reader {
         // would have (the margins the reader adds, MARGIN_V each side).
         let ink_h = img.height() as f32 / (1.0 + 2.0 * MARGIN_V);
         let background = background_level(&gray, 0, 0, gray.width(), gray.height());
-        let mut lines = self.recognize_all(&[(bbox, gray, ink_h)], opts, None)?;
+        let crop = LineCrop {
+            bbox,
+            gray,
+            ink_h,
+            tentative: false,
+        };
+        let mut lines = self.recognize_all(&[crop], opts, None)?;
         lines
             .pop()
             .map(|l| TextLine { background, ..l })
@@ -447,13 +529,13 @@ impl Reader {
             })
     }
 
-    /// Recognises each crop. `screen` is the size of the image the crops' boxes lie in when
-    /// that image is the whole screen (where the vocabularies' mode lines are).
+    /// Recognises each crop. `screen` is where the screen lies in the image the crops' boxes lie
+    /// in, when that image is a screen's (where the vocabularies' mode lines are).
     fn recognize_all(
         &self,
-        crops: &[(BBox, GrayImage, f32)],
+        crops: &[LineCrop],
         opts: &ReadOptions,
-        screen: Option<(f32, f32)>,
+        screen: Option<BBox>,
     ) -> Result<Vec<TextLine>, ReaderError> {
         let threads = match opts.threads {
             0 => std::thread::available_parallelism()
@@ -469,16 +551,13 @@ impl Reader {
         };
         // The mode line's words for a box whose centre lies on a vocabulary's mode line.
         let on_mode_line = |b: &BBox| -> Option<Phrases> {
-            let (w, h) = screen?;
-            let (x, y) = (
-                (b.x + b.w * 0.5) / w.max(1.0),
-                (b.y + b.h * 0.5) / h.max(1.0),
-            );
+            let (x, y) = fraction_of(b, screen?);
             Some(mode_line_phrases(&opts.vocabularies, x, y)).filter(|p| !p.is_empty())
         };
-        let one = |(bbox, crop, ink_h): &(BBox, GrayImage, f32)| -> Result<TextLine, ReaderError> {
-            let input = prepare_line(crop);
-            let recognizer = self.recognizer_for(*ink_h);
+        let one = |c: &LineCrop| -> Result<Option<TextLine>, ReaderError> {
+            let bbox = &c.bbox;
+            let input = prepare_line(&c.gray);
+            let recognizer = self.recognizer_for(c.ink_h);
             let (rec, probs) = recognizer.recognize_with_probabilities(&input, opts.decoder)?;
             let raw = rec.text();
             let chars: Vec<(char, f32)> =
@@ -501,53 +580,58 @@ impl Reader {
                 Some(c) => (c, Some(raw)),
                 None => (raw, None),
             };
-            Ok(TextLine {
+            if c.tentative && !on_mode_line(bbox).is_some_and(|p| p.contains(&text)) {
+                return Ok(None);
+            }
+            Ok(Some(TextLine {
                 text,
                 confidence: rec.confidence,
                 bbox: *bbox,
                 chars,
                 raw_text,
                 background: 0,
-            })
+            }))
         };
         if threads <= 1 {
-            return crops.iter().map(one).collect();
+            return crops.iter().filter_map(|c| one(c).transpose()).collect();
         }
         // Longest lines first, dealt round-robin, so the threads finish together.
         let mut order: Vec<usize> = (0..crops.len()).collect();
         order.sort_by_key(|&i| {
-            std::cmp::Reverse(crops[i].1.width() * 32 / crops[i].1.height().max(1))
+            std::cmp::Reverse(crops[i].gray.width() * 32 / crops[i].gray.height().max(1))
         });
-        let results: Vec<Vec<(usize, Result<TextLine, ReaderError>)>> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads)
-                .map(|t| {
-                    let mine: Vec<usize> = order.iter().copied().skip(t).step_by(threads).collect();
-                    let one = &one;
-                    s.spawn(move || {
-                        mine.into_iter()
-                            .map(|i| (i, one(&crops[i])))
-                            .collect::<Vec<_>>()
+        let results: Vec<Vec<(usize, Result<Option<TextLine>, ReaderError>)>> =
+            std::thread::scope(|s| {
+                let handles: Vec<_> = (0..threads)
+                    .map(|t| {
+                        let mine: Vec<usize> =
+                            order.iter().copied().skip(t).step_by(threads).collect();
+                        let one = &one;
+                        s.spawn(move || {
+                            mine.into_iter()
+                                .map(|i| (i, one(&crops[i])))
+                                .collect::<Vec<_>>()
+                        })
                     })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|_| Vec::new()))
-                .collect()
-        });
-        let mut slots: Vec<Option<TextLine>> = vec![None; crops.len()];
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|_| Vec::new()))
+                    .collect()
+            });
+        let mut slots: Vec<Option<Option<TextLine>>> = vec![None; crops.len()];
         for (i, r) in results.into_iter().flatten() {
             slots[i] = Some(r?);
         }
-        slots
-            .into_iter()
-            .map(|s| {
-                s.ok_or_else(|| ReaderError::Model {
-                    what: "run".into(),
-                    detail: "a recognition thread failed".into(),
-                })
-            })
-            .collect()
+        let mut lines = Vec::with_capacity(crops.len());
+        for s in slots {
+            let line = s.ok_or_else(|| ReaderError::Model {
+                what: "run".into(),
+                detail: "a recognition thread failed".into(),
+            })?;
+            lines.extend(line);
+        }
+        Ok(lines)
     }
 }
 
@@ -752,6 +836,48 @@ mod tests {
             assert!(p.forms().any(|f| f == want), "{want} not in {p:?}");
         }
         assert_eq!(p.forms().filter(|x| *x == "MDI").count(), 1);
+    }
+
+    #[test]
+    fn a_blob_on_the_mode_line_is_kept_only_if_it_reads_as_one_of_its_words() {
+        let path = format!(
+            "{}/tests/fixtures/axis_camera_status_blob.png",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let gray = to_gray(&image::open(&path).unwrap().to_rgb8());
+        let r = Reader::bundled().unwrap();
+        let opts = ReadOptions {
+            vocabularies: vec![Vocabulary::bundled("linuxcnc").unwrap()],
+            ..ReadOptions::default()
+        };
+        let crop = |b: BBox, tentative: bool| {
+            let (bbox, gray) = crop_with_margin(&gray, b);
+            LineCrop {
+                bbox,
+                gray,
+                ink_h: bbox.h,
+                tentative,
+            }
+        };
+        // A screen box that puts `b`'s centre at 10 % across and 96 % down: on AXIS's bar.
+        let bar_at = |b: BBox| {
+            let (cx, cy) = (b.x + b.w * 0.5, b.y + b.h * 0.5);
+            BBox::new(cx - 0.1 * 400.0, cy - 0.96 * 300.0, 400.0, 300.0)
+        };
+        let status = BBox::new(41.0, 280.0, 22.0, 6.0);
+        let dro = BBox::new(147.0, 64.0, 38.0, 6.0);
+        let texts = |c: LineCrop, screen: BBox| -> Vec<String> {
+            r.recognize_all(&[c], &opts, Some(screen))
+                .unwrap()
+                .into_iter()
+                .map(|l| l.text)
+                .collect()
+        };
+        assert_eq!(texts(crop(status, true), bar_at(status)), ["Running"]);
+        // The DRO's `Z: -5.2388` as a blob on the bar reads as no word of it: dropped; as a
+        // line it is kept as read.
+        assert!(texts(crop(dro, true), bar_at(dro)).is_empty());
+        assert_eq!(texts(crop(dro, false), bar_at(dro)).len(), 1);
     }
 
     #[test]

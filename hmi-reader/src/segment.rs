@@ -767,6 +767,17 @@ fn small_blurred_line(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
         && shaped_with_runs_from(f, opts, 1.0)
 }
 
+/// A word under 8 px high blurred into one blob, no column between its letters left empty: as
+/// [`small_blurred_line`] but for the gap, so a slanted frame line or bar edge passes too unless
+/// its drift gives it away. Not text by itself; the reader reads such a leaf only where the
+/// layout puts a status word, and keeps it only if it reads as one.
+pub fn small_word_blob(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    f.height < 8
+        && f.width as f32 >= 2.0 * f.height as f32
+        && f.drift <= opts.max_drift_small
+        && shaped_with_runs_from(f, opts, 1.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -966,6 +977,47 @@ mod tests {
             &LeafFeatures {
                 height: 9,
                 ..line(1.05, 0.38, 0.0)
+            },
+            &opts
+        ));
+    }
+
+    #[test]
+    fn a_word_blurred_into_one_blob_may_be_a_status_word_and_a_slanted_edge_may_not() {
+        let opts = SegmentOptions::default();
+        // AXIS's `Running` 6 px high (rendered seed 41, frame 287): no empty column in 22.
+        let blob = LeafFeatures {
+            height: 6,
+            width: 22,
+            density: 0.49,
+            runs_per_column: 1.0,
+            gaps: 0.0,
+            drift: 0.15,
+        };
+        assert!(!is_text(&blob, &opts));
+        assert!(small_word_blob(&blob, &opts));
+        // An edge the view slants across its rows, a blob not twice as wide as high, one of
+        // 8 px or more, or a solid block: not a word.
+        assert!(!small_word_blob(
+            &LeafFeatures {
+                drift: 0.67,
+                ..blob
+            },
+            &opts
+        ));
+        assert!(!small_word_blob(&LeafFeatures { width: 11, ..blob }, &opts));
+        assert!(!small_word_blob(
+            &LeafFeatures {
+                height: 8,
+                width: 30,
+                ..blob
+            },
+            &opts
+        ));
+        assert!(!small_word_blob(
+            &LeafFeatures {
+                density: 1.0,
+                ..blob
             },
             &opts
         ));

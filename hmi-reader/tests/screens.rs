@@ -189,3 +189,54 @@ fn an_axis_screen_tells_its_stop_by_the_bar_in_its_listing() {
     let f = read(2, "fanuc");
     assert_eq!(f.fields.block, None, "{f:?}");
 }
+
+/// An AXIS-like screen's tracked box as the cell camera saw it (rendered seed 41, frame 287,
+/// the box with its margin): no outline of the screen is found in it, and its status word
+/// `Running`, 5 px high and faint, is blurred into one blob without a gap between its letters,
+/// so it is not taken for text. With the screen's corners carried over from a frame that found
+/// them (here the renderer's), the blob lies on the layout's mode line: it is read there, and
+/// kept because it reads as one of the mode line's words.
+#[test]
+fn a_status_word_blurred_into_one_blob_is_read_where_the_layout_puts_it() {
+    use hmi_reader::vocab::Vocabulary;
+    use hmi_reader::{ReadOptions, Reader, Rectify, mode_line_phrases};
+    use machine_state::Execution;
+    let path = format!(
+        "{}/tests/fixtures/axis_camera_status_blob.png",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let img = image::open(&path).unwrap().to_rgb8();
+    let reader = Reader::bundled().unwrap();
+    let vocabularies = vec![Vocabulary::bundled("linuxcnc").unwrap()];
+    let opts = ReadOptions {
+        rectify: Rectify::Crop,
+        vocabularies: vocabularies.clone(),
+        ..ReadOptions::default()
+    };
+    let alone = reader.read_screen(&img, &opts).unwrap();
+    assert_eq!(alone.screen, None);
+    let status = |l: &&hmi_reader::TextLine| l.bbox.y > 270.0 && l.bbox.x < 100.0;
+    assert!(!alone.lines.iter().any(|l| status(&l)), "{:?}", alone.lines);
+    assert_eq!(alone.fields.execution, Execution::Unknown);
+    let corners = [(34.3, 8.6), (496.5, 7.6), (493.1, 295.2), (37.9, 294.0)];
+    let read = reader.read_screen_or(&img, &opts, Some(corners)).unwrap();
+    assert!(read.screen_carried);
+    assert_eq!(read.screen, Some(corners));
+    assert_eq!(
+        read.fields.execution,
+        Execution::Active,
+        "{:?}",
+        read.fields
+    );
+    let word: Vec<_> = read.lines.iter().filter(status).collect();
+    assert_eq!(word.len(), 1, "{word:?}");
+    assert_eq!(word[0].text, "Running");
+    // Every line the carried corners added is a word of the mode line: the blobs there that
+    // read as none of them are dropped, and no blob elsewhere is read.
+    let on_bar = mode_line_phrases(&vocabularies, 0.1, 0.96);
+    for l in &read.lines {
+        if !alone.lines.iter().any(|a| a.bbox == l.bbox) {
+            assert!(on_bar.contains(&l.text), "{l:?}");
+        }
+    }
+}

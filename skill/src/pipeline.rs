@@ -13,7 +13,7 @@ use crate::hub::{FrameView, Hub, LineSeen, Phase, TrackBox};
 use crate::source::{Frame, FrameSource};
 use anyhow::{Context, Result, anyhow};
 use hmi_reader::vocab::Vocabulary;
-use hmi_reader::{ReadOptions, Reader, Rectify};
+use hmi_reader::{HmiReading, ReadOptions, Reader, Rectify};
 use image::RgbImage;
 use machine_state::StatusEvent;
 use siamese_tracker::{Gray, NccConfig, Rect, TrackState, Tracker};
@@ -78,6 +78,14 @@ pub struct FrameReading {
     /// The frame region that was read (the tracked screen box with its margin), `[x, y, w,
     /// h]` in frame pixels: a line missing from `lines` may simply lie outside it.
     pub region: [f32; 4],
+    /// The screen's corners (top left, top right, bottom right, bottom left) in frame pixels,
+    /// when the reader found them in the region or carried them over from an earlier frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub screen: Option<[(f32, f32); 4]>,
+    /// Whether those corners were carried over: this frame showed no outline of its screen, and
+    /// its layout's regions were placed where an earlier frame found the screen in its box.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub screen_carried: bool,
     /// The lines read, in frame pixels.
     pub lines: Vec<LineSeen>,
 }
@@ -623,6 +631,39 @@ fn screen_crop(image: &Pixels, screen: Rect, p: &Prepare) -> Option<(RgbImage, (
     Some((crop, offset, scale))
 }
 
+/// Where the last frame that found its screen found it, in the read crop's own proportions
+/// (corners over the crop's width and height): the tracked box holds the screen at the same
+/// place, so a frame whose screen outline is lost to blur or glare is straightened by it.
+#[derive(Debug, Clone, Copy, Default)]
+struct ScreenMemory {
+    last: Option<(hmi_reader::rectify::Quad, f32)>,
+}
+
+impl ScreenMemory {
+    /// A crop whose width over height differs from the remembered crop's by more than this
+    /// share is not taken to hold the screen at the same place.
+    const MAX_ASPECT_CHANGE: f32 = 0.1;
+
+    /// The remembered corners in a crop of this size.
+    fn corners_for(&self, w: u32, h: u32) -> Option<hmi_reader::rectify::Quad> {
+        let (q, aspect) = self.last?;
+        let (w, h) = (w.max(1) as f32, h.max(1) as f32);
+        ((w / h - aspect).abs() <= Self::MAX_ASPECT_CHANGE * aspect)
+            .then(|| q.map(|(x, y)| (x * w, y * h)))
+    }
+
+    /// Remembers corners found in a crop of this size.
+    fn found(&mut self, q: hmi_reader::rectify::Quad, w: u32, h: u32) {
+        let (w, h) = (w.max(1) as f32, h.max(1) as f32);
+        self.last = Some((q.map(|(x, y)| (x / w, y / h)), w / h));
+    }
+
+    /// Forgets them (the source was lost; the next screen may sit elsewhere in its box).
+    fn forget(&mut self) {
+        self.last = None;
+    }
+}
+
 fn read_loop(
     queue: &Queue,
     reader: &Reader,
@@ -635,9 +676,11 @@ fn read_loop(
     let mut fuser = Fuser::new(fusion);
     let mut events = Vec::new();
     let mut readings = Vec::new();
+    let mut memory = ScreenMemory::default();
     while let Some(job) = queue.pop() {
         let obs = match job {
             Job::SourceLost { timestamp } => {
+                memory.forget();
                 if let Some(ev) = fuser.source_lost(timestamp) {
                     hub.publish(ev.clone());
                     events.push(ev);
@@ -656,7 +699,16 @@ fn read_loop(
                     Screen::Frame(image, screen) => screen_crop(&image, screen, prepare),
                 };
                 match prepared.map(|(crop, offset, scale)| {
-                    let read = reader.read_screen(&crop, opts);
+                    let carried = memory.corners_for(crop.width(), crop.height());
+                    let read = reader.read_screen_or(&crop, opts, carried);
+                    if let Ok(HmiReading {
+                        screen: Some(q),
+                        screen_carried: false,
+                        ..
+                    }) = &read
+                    {
+                        memory.found(*q, crop.width(), crop.height());
+                    }
                     (read, crop, offset, scale)
                 }) {
                     None => {
@@ -700,6 +752,10 @@ fn read_loop(
                                         crop.width() as f32 * scale,
                                         crop.height() as f32 * scale,
                                     ],
+                                    screen: reading.screen.map(|q| {
+                                        q.map(|(x, y)| (offset.0 + x * scale, offset.1 + y * scale))
+                                    }),
+                                    screen_carried: reading.screen_carried,
                                     lines: lines.clone(),
                                 });
                             }
@@ -730,6 +786,29 @@ fn read_loop(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_screen_found_in_one_crop_is_carried_to_the_next_of_its_shape() {
+        let mut m = ScreenMemory::default();
+        assert_eq!(m.corners_for(500, 300), None);
+        m.found(
+            [(50.0, 30.0), (450.0, 30.0), (450.0, 270.0), (50.0, 270.0)],
+            500,
+            300,
+        );
+        // The box grew by a fifth: the screen is at the same place in it.
+        assert_eq!(
+            m.corners_for(600, 360),
+            Some([(60.0, 36.0), (540.0, 36.0), (540.0, 324.0), (60.0, 324.0)])
+        );
+        // A box of another shape (the tracker took something else, or the view turned):
+        // nothing is carried.
+        assert_eq!(m.corners_for(500, 400), None);
+        assert!(m.corners_for(545, 300).is_some());
+        assert_eq!(m.corners_for(560, 300), None);
+        m.forget();
+        assert_eq!(m.corners_for(500, 300), None);
+    }
 
     #[test]
     fn a_newer_frame_replaces_a_waiting_one_but_markers_stay_in_order() {

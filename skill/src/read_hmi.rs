@@ -145,6 +145,7 @@ pub fn run(a: Args) -> Result<bool> {
                     lines,
                     fields,
                     screen: None,
+                    screen_carried: false,
                 })
             } else {
                 reader

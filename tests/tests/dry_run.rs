@@ -141,6 +141,43 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
         }
     }
     assert!(right >= 10 * wrong.max(1), "{right} right, {wrong} wrong");
+    // A frame that showed no outline of its screen takes the corners an earlier frame found in
+    // its box (the demo's screen outline is lost in most frames), and they lie in its region.
+    let corners = |r: &Value| -> Option<Vec<(f64, f64)>> {
+        let q = r["screen"].as_array()?;
+        Some(
+            q.iter()
+                .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?)))
+                .collect(),
+        )
+    };
+    let first_found = per_frame
+        .iter()
+        .position(|r| corners(r).is_some() && r["screen_carried"].is_null())
+        .expect("no frame found its screen");
+    let carried: Vec<&Value> = per_frame
+        .iter()
+        .filter(|r| r["screen_carried"] == true)
+        .collect();
+    assert!(!carried.is_empty(), "no frame carried its screen's corners");
+    for r in &carried {
+        assert!(
+            r["frame"].as_u64() > per_frame[first_found]["frame"].as_u64(),
+            "{r}"
+        );
+        let q = corners(r).expect("carried corners");
+        let g: Vec<f64> = r["region"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|v| v.as_f64())
+            .collect();
+        assert_eq!(q.len(), 4);
+        for (x, y) in q {
+            assert!(x >= g[0] - 1.0 && x <= g[0] + g[2] + 1.0, "{r}");
+            assert!(y >= g[1] - 1.0 && y <= g[1] + g[3] + 1.0, "{r}");
+        }
+    }
     // A line the reader read as a vocabulary phrase keeps what it decoded beside it (at the
     // demo's distance the status word decodes garbled, as `OLE` for `IDLE`).
     let rescored: Vec<(&str, &str)> = per_frame
