@@ -42,7 +42,8 @@ pub struct HmiReading {
     pub lines: Vec<TextLine>,
     /// What the vocabulary and the G-code reader made of the lines.
     pub fields: ScreenFields,
-    /// The screen's corners in the input image when the input was rectified.
+    /// The screen's corners in the input image: found there (the input was rectified), or
+    /// carried over (see `screen_carried`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub screen: Option<Quad>,
     /// Whether those corners are the ones the caller carried over ([`Reader::read_screen_or`])

@@ -633,7 +633,8 @@ fn screen_crop(image: &Pixels, screen: Rect, p: &Prepare) -> Option<(RgbImage, (
 
 /// Where the last frame that found its screen found it, in the read crop's own proportions
 /// (corners over the crop's width and height): the tracked box holds the screen at the same
-/// place, so a frame whose screen outline is lost to blur or glare is straightened by it.
+/// place, so a frame whose screen outline is lost to blur or glare places its layout's regions
+/// (the mode line's status word) by it.
 #[derive(Debug, Clone, Copy, Default)]
 struct ScreenMemory {
     last: Option<(hmi_reader::rectify::Quad, f32)>,
