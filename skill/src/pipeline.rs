@@ -653,16 +653,36 @@ impl ScreenMemory {
             .then(|| q.map(|(x, y)| (x * w, y * h)))
     }
 
-    /// Remembers corners found in a crop of this size.
+    /// The least share of the crop that corners must enclose to be carried: the tracked box is
+    /// the screen with its margin (8 % a side) and bezel, the screen over half of it (59–62 % on
+    /// the rendered cells). A smaller quad that the reader took for the screen may be a panel on
+    /// it (AXIS's tool-path plot, 35 % of seed 41's box at 35.6 s); carried to the frames after,
+    /// it would put the layout's regions on the panel.
+    const MIN_SHARE: f32 = 0.5;
+
+    /// Remembers corners found in a crop of this size, when they enclose enough of it.
     fn found(&mut self, q: hmi_reader::rectify::Quad, w: u32, h: u32) {
         let (w, h) = (w.max(1) as f32, h.max(1) as f32);
-        self.last = Some((q.map(|(x, y)| (x / w, y / h)), w / h));
+        if quad_area(&q) >= Self::MIN_SHARE * w * h {
+            self.last = Some((q.map(|(x, y)| (x / w, y / h)), w / h));
+        }
     }
 
     /// Forgets them (the source was lost; the next screen may sit elsewhere in its box).
     fn forget(&mut self) {
         self.last = None;
     }
+}
+
+/// The area a quad's corners enclose (shoelace formula).
+fn quad_area(q: &hmi_reader::rectify::Quad) -> f32 {
+    let twice: f32 = (0..4)
+        .map(|i| {
+            let (a, b) = (q[i], q[(i + 1) % 4]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum();
+    twice.abs() * 0.5
 }
 
 fn read_loop(
@@ -807,6 +827,13 @@ mod tests {
         assert_eq!(m.corners_for(500, 400), None);
         assert!(m.corners_for(545, 300).is_some());
         assert_eq!(m.corners_for(560, 300), None);
+        // A panel on the screen, found instead of it, is not carried: the screen is kept.
+        m.found(
+            [(150.0, 40.0), (450.0, 40.0), (450.0, 190.0), (150.0, 190.0)],
+            500,
+            300,
+        );
+        assert_eq!(m.corners_for(500, 300).map(|q| q[0]), Some((50.0, 30.0)));
         m.forget();
         assert_eq!(m.corners_for(500, 300), None);
     }
