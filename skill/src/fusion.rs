@@ -183,6 +183,9 @@ pub struct Fuser {
     /// The blocks found in the listing and the sequence numbers read in the header lately,
     /// oldest first (see [`Fuser::block_at`]).
     blocks_seen: VecDeque<Sighting>,
+    /// Whether the program was aborted (an e-stop or an alarm reported) and no run reported
+    /// since: an `Idle` then means ready, not the program's end.
+    aborted: bool,
 }
 
 /// A frame that found the block being run in the listing, or read only its number in the
@@ -212,6 +215,7 @@ impl Fuser {
             state: MachineState::unavailable(0.0),
             seq: 0,
             blocks_seen: VecDeque::new(),
+            aborted: false,
         }
     }
 
@@ -319,6 +323,12 @@ impl Fuser {
         if let Some((e, share)) = self.winner() {
             if e != self.state.execution {
                 self.state.execution = e;
+                use Execution as E;
+                match e {
+                    E::Emergency | E::Alarm => self.aborted = true,
+                    E::Ready | E::Unknown | E::Unavailable => {}
+                    _ => self.aborted = false,
+                }
                 self.state.evidence = self.evidence(e);
                 // Hysteresis: the votes of the other states are spent; a state just left must
                 // win again on frames read after the change.
@@ -545,6 +555,10 @@ impl Fuser {
                 Some(k @ (E::OptionalStop | E::ProgramStopped)),
             )
             | (E::Stopped | E::Ready, Some(k @ E::ProgramCompleted)) => k,
+            // `Idle` with no block told after an e-stop or an alarm: an e-stop aborts the
+            // program, and so does an interpreter error, so the machine stands ready until a
+            // program runs again; its end needs a run in between.
+            (E::Ready, _) if o.ambiguous && block.is_none() && self.aborted => E::Ready,
             _ if o.ambiguous && block.is_none() => E::Unknown,
             // Nor does a block whose stop its word cannot name tell it (`Idle` where the bar
             // stands on an `M0`: the program's end misread, or a stop since aborted).
@@ -797,6 +811,24 @@ mod tests {
             _ => idle(i),
         }));
         assert_eq!(states, vec![ProgramCompleted]);
+        // After an e-stop or an alarm (both abort the program) and no run since, `Idle` is a
+        // ready machine: the program's end needs a run in between.
+        for stop in [Emergency, Alarm] {
+            let states = states_after_active((6..40).map(|i| match i {
+                6..=15 => obs(i, stop),
+                _ => idle(i),
+            }));
+            assert_eq!(states, vec![stop, Ready]);
+        }
+        // After a run, the same frames stay untold, an e-stop before the run or not.
+        let states = states_after_active((6..30).map(idle));
+        assert_eq!(states, vec![Unknown]);
+        let states = states_after_active((6..50).map(|i| match i {
+            6..=15 => obs(i, Emergency),
+            16..=25 => obs(i, Active),
+            _ => idle(i),
+        }));
+        assert_eq!(states, vec![Emergency, Active, Unknown]);
     }
 
     /// An observation that read the header's number `n` and, when `block` is given, found it.
