@@ -21,6 +21,15 @@ impl BBox {
         Self { x, y, w, h }
     }
 
+    /// The centre as fractions of `screen`'s width and height, from its top-left corner (where
+    /// a vocabulary's regions are given).
+    pub fn centre_in(&self, screen: BBox) -> (f32, f32) {
+        (
+            (self.x + self.w * 0.5 - screen.x) / screen.w.max(1e-6),
+            (self.y + self.h * 0.5 - screen.y) / screen.h.max(1e-6),
+        )
+    }
+
     /// Area (zero for degenerate boxes).
     pub fn area(&self) -> f32 {
         self.w.max(0.0) * self.h.max(0.0)

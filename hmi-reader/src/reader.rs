@@ -98,24 +98,8 @@ struct LineCrop {
     tentative: bool,
 }
 
-/// The centre of `b` as fractions of `screen`'s width and height.
-fn fraction_of(b: &BBox, screen: BBox) -> (f32, f32) {
-    (
-        (b.x + b.w * 0.5 - screen.x) / screen.w.max(1.0),
-        (b.y + b.h * 0.5 - screen.y) / screen.h.max(1.0),
-    )
-}
-
-/// The axis-aligned box around a quad's corners.
-fn quad_bounds(q: &Quad) -> BBox {
-    let (x0, x1) = q
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y0, y1) = q
-        .iter()
-        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    BBox::new(x0, y0, (x1 - x0).max(0.0), (y1 - y0).max(0.0))
-}
+/// A crop's recognised line, `None` when a tentative crop read as none of its words.
+type Recognized = Result<Option<TextLine>, ReaderError>;
 
 /// Options of a read.
 #[derive(Debug, Clone)]
@@ -453,7 +437,7 @@ impl Reader {
         // else the carried corners' bounding box.
         let screen = carried.as_ref().map_or(
             BBox::new(0.0, 0.0, view.width() as f32, view.height() as f32),
-            quad_bounds,
+            rectify::quad_bounds,
         );
         let gray = to_gray(view);
         let segment = SegmentOptions {
@@ -463,7 +447,7 @@ impl Reader {
         // The text lines, and the word blobs where the layout puts the status word (read, and
         // kept only if they read as one of its words).
         let on_mode_line = |b: &BBox| {
-            let (x, y) = fraction_of(b, screen);
+            let (x, y) = b.centre_in(screen);
             opts.vocabularies
                 .iter()
                 .any(|v| v.region_at(x, y) == Some(Region::ModeLine))
@@ -552,10 +536,10 @@ impl Reader {
         };
         // The mode line's words for a box whose centre lies on a vocabulary's mode line.
         let on_mode_line = |b: &BBox| -> Option<Phrases> {
-            let (x, y) = fraction_of(b, screen?);
+            let (x, y) = b.centre_in(screen?);
             Some(mode_line_phrases(&opts.vocabularies, x, y)).filter(|p| !p.is_empty())
         };
-        let one = |c: &LineCrop| -> Result<Option<TextLine>, ReaderError> {
+        let one = |c: &LineCrop| -> Recognized {
             let bbox = &c.bbox;
             let input = prepare_line(&c.gray);
             let recognizer = self.recognizer_for(c.ink_h);
@@ -601,25 +585,23 @@ impl Reader {
         order.sort_by_key(|&i| {
             std::cmp::Reverse(crops[i].gray.width() * 32 / crops[i].gray.height().max(1))
         });
-        let results: Vec<Vec<(usize, Result<Option<TextLine>, ReaderError>)>> =
-            std::thread::scope(|s| {
-                let handles: Vec<_> = (0..threads)
-                    .map(|t| {
-                        let mine: Vec<usize> =
-                            order.iter().copied().skip(t).step_by(threads).collect();
-                        let one = &one;
-                        s.spawn(move || {
-                            mine.into_iter()
-                                .map(|i| (i, one(&crops[i])))
-                                .collect::<Vec<_>>()
-                        })
+        let results: Vec<Vec<(usize, Recognized)>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..threads)
+                .map(|t| {
+                    let mine: Vec<usize> = order.iter().copied().skip(t).step_by(threads).collect();
+                    let one = &one;
+                    s.spawn(move || {
+                        mine.into_iter()
+                            .map(|i| (i, one(&crops[i])))
+                            .collect::<Vec<_>>()
                     })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|_| Vec::new()))
-                    .collect()
-            });
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Vec::new()))
+                .collect()
+        });
         let mut slots: Vec<Option<Option<TextLine>>> = vec![None; crops.len()];
         for (i, r) in results.into_iter().flatten() {
             slots[i] = Some(r?);

@@ -12,6 +12,28 @@ use imageproc::geometry::{approximate_polygon_dp, arc_length, contour_area};
 /// Four corners in image pixels, in order top-left, top-right, bottom-right, bottom-left.
 pub type Quad = [(f32, f32); 4];
 
+/// The axis-aligned box around a quad's corners.
+pub fn quad_bounds(q: &Quad) -> crate::BBox {
+    let (x0, x1) = q
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = q
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    crate::BBox::new(x0, y0, (x1 - x0).max(0.0), (y1 - y0).max(0.0))
+}
+
+/// The area a quad's corners enclose (shoelace formula).
+pub fn quad_area(q: &Quad) -> f32 {
+    let twice: f32 = (0..4)
+        .map(|i| {
+            let (a, b) = (q[i], q[(i + 1) % 4]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum();
+    twice.abs() * 0.5
+}
+
 /// A rectified screen and the mapping back to the input image.
 #[derive(Debug, Clone)]
 pub struct Rectified {

@@ -663,7 +663,7 @@ impl ScreenMemory {
     /// Remembers corners found in a crop of this size, when they enclose enough of it.
     fn found(&mut self, q: hmi_reader::rectify::Quad, w: u32, h: u32) {
         let (w, h) = (w.max(1) as f32, h.max(1) as f32);
-        if quad_area(&q) >= Self::MIN_SHARE * w * h {
+        if hmi_reader::rectify::quad_area(&q) >= Self::MIN_SHARE * w * h {
             self.last = Some((q.map(|(x, y)| (x / w, y / h)), w / h));
         }
     }
@@ -672,17 +672,6 @@ impl ScreenMemory {
     fn forget(&mut self) {
         self.last = None;
     }
-}
-
-/// The area a quad's corners enclose (shoelace formula).
-fn quad_area(q: &hmi_reader::rectify::Quad) -> f32 {
-    let twice: f32 = (0..4)
-        .map(|i| {
-            let (a, b) = (q[i], q[(i + 1) % 4]);
-            a.0 * b.1 - b.0 * a.1
-        })
-        .sum();
-    twice.abs() * 0.5
 }
 
 fn read_loop(

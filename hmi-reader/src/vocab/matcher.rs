@@ -179,9 +179,7 @@ fn read_fields_in(
 
 /// The vocabulary's region holding the centre of `line` on `screen`, if any.
 fn region_of(line: &TextLine, screen: Option<BBox>, v: &Vocabulary) -> Option<Region> {
-    let screen = screen?;
-    let cx = (line.bbox.x + line.bbox.w * 0.5 - screen.x) / screen.w.max(1e-6);
-    let cy = (line.bbox.y + line.bbox.h * 0.5 - screen.y) / screen.h.max(1e-6);
+    let (cx, cy) = line.bbox.centre_in(screen?);
     v.region_at(cx, cy)
 }
 
