@@ -295,10 +295,13 @@ impl Trackers {
         })
     }
 
-    /// One frame: (machine, hmi) when tracked.
+    /// One frame: (machine, hmi) when tracked. A screen box narrower than `min_read_width`
+    /// (pixels of `g`) is too small to read, and is then checked against a whole-frame search
+    /// like one that looks little like its template.
     pub fn step(
         &mut self,
         g: &Gray,
+        min_read_width: f32,
     ) -> (
         Option<siamese_tracker::Track>,
         Option<siamese_tracker::Track>,
@@ -341,8 +344,12 @@ impl Trackers {
                     h = self.hmi.redetect(g);
                 }
                 self.since_check = self.since_check.saturating_add(1);
+                // A screen tracked too small to read: the camera may have come up to it faster
+                // than the tracker's size follows (a part of the screen then looks like the
+                // whole at the old size), and a box that is not read may as well be searched.
+                let unreadable = h.as_ref().is_some_and(|t| t.rect.w < min_read_width);
                 if h.is_some()
-                    && self.hmi.likeness() < RECHECK_BELOW
+                    && (self.hmi.likeness() < RECHECK_BELOW || unreadable)
                     && self.since_check >= RECHECK_EVERY
                 {
                     self.since_check = 0;
@@ -454,7 +461,7 @@ pub fn run(
         let bin = (frame.pixels.width() / 960).max(1);
         let g = frame.pixels.gray_binned(bin);
         let was = trackers.phase();
-        let (m, h) = trackers.step(&g);
+        let (m, h) = trackers.step(&g, cell.reader.min_hmi_width / bin as f32);
         let up = |t: Option<siamese_tracker::Track>| {
             t.map(|mut t| {
                 let k = bin as f32;
@@ -926,13 +933,104 @@ mod tests {
             data: vec![0.5; 64],
         };
         for _ in 0..30 {
-            assert_eq!(t.step(&g), (None, None));
+            assert_eq!(t.step(&g, 0.0), (None, None));
         }
         for c in [&machine, &hmi] {
             let (counted, searched) = *c.calls.lock().unwrap();
             assert_eq!(counted, 30);
             assert!((10..=11).contains(&searched), "{searched} searches");
         }
+    }
+
+    /// A screen tracker that follows a part of the screen at its old size (a likeness the
+    /// usual check lets through) while a search would find the whole screen, near.
+    #[derive(Clone)]
+    struct OnAPart {
+        /// Searches made.
+        searches: Arc<Mutex<u32>>,
+    }
+
+    impl OnAPart {
+        const PART: Rect = Rect {
+            x: 40.0,
+            y: 60.0,
+            w: 30.0,
+            h: 20.0,
+        };
+        const WHOLE: Rect = Rect {
+            x: 20.0,
+            y: 20.0,
+            w: 120.0,
+            h: 80.0,
+        };
+    }
+
+    impl Tracker for OnAPart {
+        fn init(&mut self, _: &Gray, _: Rect) {}
+        fn update(&mut self, _: &Gray) -> siamese_tracker::Track {
+            siamese_tracker::Track {
+                rect: Self::PART,
+                score: 0.95,
+                state: TrackState::Tracking,
+            }
+        }
+        fn redetect(&mut self, _: &Gray) -> Option<siamese_tracker::Track> {
+            *self.searches.lock().unwrap() += 1;
+            Some(siamese_tracker::Track {
+                rect: Self::WHOLE,
+                score: 0.97,
+                state: TrackState::Tracking,
+            })
+        }
+        fn skip_frame(&mut self) {}
+        fn state(&self) -> TrackState {
+            TrackState::Tracking
+        }
+        fn likeness(&self) -> f32 {
+            0.88
+        }
+        fn boxed_clone(&self) -> Box<dyn Tracker> {
+            Box::new(self.clone())
+        }
+        fn set_look_alikes(&mut self, _: &[Gray]) {}
+    }
+
+    /// A screen box too small to read is checked against a whole-frame search, as one that
+    /// looks little like its template is: the camera came up faster than the box grew (seed
+    /// 31 of the rendered grid: 26 frames on a part of the screen at a quarter of its size).
+    #[test]
+    fn a_screen_tracked_too_small_to_read_is_searched_for_at_its_size() {
+        let g = Gray {
+            width: 160,
+            height: 120,
+            data: vec![0.5; 160 * 120],
+        };
+        let run = |min_read_width: f32| {
+            let searches = Arc::new(Mutex::new(0));
+            let mut t = Trackers {
+                machine: Box::new(Counting::default()),
+                hmi: Box::new(OnAPart {
+                    searches: searches.clone(),
+                }),
+                phase: Phase::Track,
+                since_search: 0,
+                since_check: 0,
+            };
+            let boxes: Vec<Rect> = (0..2 * RECHECK_EVERY)
+                .map(|_| t.step(&g, min_read_width).1.expect("tracked").rect)
+                .collect();
+            let n = *searches.lock().unwrap();
+            (boxes, n)
+        };
+        // Readable at 30 px: the part is kept, and the search that the lost machine's screen
+        // needs is the only one.
+        let (boxes, _) = run(20.0);
+        assert!(boxes.iter().all(|b| *b == OnAPart::PART), "{boxes:?}");
+        // Not readable: searched after RECHECK_EVERY frames, and the whole screen taken.
+        let (boxes, n) = run(60.0);
+        let first = boxes.iter().position(|b| *b == OnAPart::WHOLE);
+        assert_eq!(first, Some(RECHECK_EVERY as usize - 1), "{boxes:?}");
+        assert!(n >= 1);
     }
 
     #[test]
