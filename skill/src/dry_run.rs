@@ -26,6 +26,12 @@ pub struct Args {
     /// UNKNOWN, the lines with boxes) as one JSON object per line.
     #[arg(long)]
     pub readings: Option<PathBuf>,
+    /// Write what the trackers made of every frame (the phase, the machine's and the screen's
+    /// boxes with their scores, why the frame was not read) as one JSON object per line. A
+    /// frame sent to the reader has no reason (with --latest a newer frame may replace it, and
+    /// a blurred one is then only counted).
+    #[arg(long)]
+    pub tracks: Option<PathBuf>,
     /// Write an annotated video (boxes, lines read, state) through ffmpeg (.mp4, .mkv, .avi).
     #[arg(long)]
     pub annotate: Option<PathBuf>,
@@ -87,6 +93,19 @@ pub fn cell_setup(cfg: &CellConfig) -> Result<CellSetup> {
 struct Observer {
     video: Option<Annotated>,
     progress: Option<Progress>,
+    /// `--tracks`: the file and its name (for errors).
+    tracks: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
+}
+
+/// One line of `--tracks`.
+#[derive(serde::Serialize)]
+struct TrackLine<'a> {
+    frame: u64,
+    time: f64,
+    phase: crate::hub::Phase,
+    machine: Option<crate::hub::TrackBox>,
+    hmi: Option<crate::hub::TrackBox>,
+    not_read: Option<&'a str>,
 }
 
 struct Progress {
@@ -99,6 +118,20 @@ impl FrameObserver for Observer {
     fn frame(&mut self, frame: &Frame, r: &FrameResult, hub: &Hub) -> Result<()> {
         if let Some(v) = &mut self.video {
             v.write(frame, r, &hub.snapshot())?;
+        }
+        if let Some((w, path)) = &mut self.tracks {
+            let line = TrackLine {
+                frame: frame.index,
+                time: frame.timestamp,
+                phase: r.phase,
+                machine: r.machine,
+                hmi: r.hmi,
+                not_read: r.not_read,
+            };
+            serde_json::to_writer(&mut *w, &line)
+                .map_err(std::io::Error::from)
+                .and_then(|()| w.write_all(b"\n"))
+                .with_context(|| format!("--tracks {}: cannot write", path.display()))?;
         }
         if let Some(p) = &mut self.progress
             && p.last.elapsed().as_millis() >= 200
@@ -254,7 +287,18 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
+    let tracks = match &a.tracks {
+        Some(p) => Some((
+            std::io::BufWriter::new(
+                std::fs::File::create(p)
+                    .with_context(|| format!("--tracks {}: cannot create the file", p.display()))?,
+            ),
+            p.clone(),
+        )),
+        None => None,
+    };
     let mut observer = Observer {
+        tracks,
         video: video_out,
         progress: std::io::stderr().is_terminal().then(|| Progress {
             total: src.len_hint(),
@@ -281,6 +325,10 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(v) = observer.video.take() {
         v.finish()?;
+    }
+    if let Some((mut w, p)) = observer.tracks.take() {
+        w.flush()
+            .with_context(|| format!("--tracks {}: cannot write", p.display()))?;
     }
     if let Some(w) = &mut events_out {
         for ev in &summary.events {

@@ -49,12 +49,15 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
     let events = dir.join("events.jsonl");
     let video = dir.join("annotated.mp4");
     let readings = dir.join("readings.jsonl");
+    let tracks = dir.join("tracks.jsonl");
     let run = tend()
         .current_dir(root())
         .args(["dry-run", "--json", "--events"])
         .arg(&events)
         .arg("--readings")
         .arg(&readings)
+        .arg("--tracks")
+        .arg(&tracks)
         .arg("--annotate")
         .arg(&video)
         .output()
@@ -178,6 +181,41 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
             assert!(y >= g[1] - 1.0 && y <= g[1] + g[3] + 1.0, "{r}");
         }
     }
+    // The tracks file has every frame, in order: a frame read had its screen tracked and no
+    // reason not to read it; every other frame says why it was not read, and the reasons add
+    // up to the counters.
+    let per_track: Vec<Value> = std::fs::read_to_string(&tracks)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(per_track.len(), 320);
+    for (i, t) in per_track.iter().enumerate() {
+        assert_eq!(t["frame"], i as u64, "{t}");
+        assert!(
+            ["SEARCH", "TRACK"].contains(&t["phase"].as_str().unwrap()),
+            "{t}"
+        );
+    }
+    for r in &per_frame {
+        let t = &per_track[r["frame"].as_u64().unwrap() as usize];
+        assert!(t["not_read"].is_null(), "{t}");
+        assert_eq!(t["hmi"]["rect"].as_array().map(Vec::len), Some(4), "{t}");
+    }
+    let reason = |why: &str| per_track.iter().filter(|t| t["not_read"] == why).count() as u64;
+    let unread = per_track
+        .iter()
+        .filter(|t| !t["not_read"].is_null())
+        .count() as u64;
+    assert_eq!(unread, 320 - per_frame.len() as u64);
+    assert_eq!(
+        reason("screen blurred"),
+        out["counters"]["skipped_blur"].as_u64().unwrap()
+    );
+    assert!(
+        reason("screen not tracked") > 0,
+        "the demo starts searching"
+    );
     // A line the reader read as a vocabulary phrase keeps what it decoded beside it (at the
     // demo's distance the status word decodes garbled, as `OLE` for `IDLE`).
     let rescored: Vec<(&str, &str)> = per_frame
