@@ -239,16 +239,25 @@ fn number(tok: &str) -> Option<f64> {
     let fixed: Option<String> = t
         .chars()
         .map(|c| match c {
-            '0'..='9' | '.' | '-' | '+' => Some(c),
-            'O' | 'o' | 'D' => Some('0'),
-            'I' | 'l' | '|' => Some('1'),
-            'S' | 's' => Some('5'),
-            'B' => Some('8'),
-            'Z' | 'z' => Some('2'),
-            _ => None,
+            '.' | '-' | '+' => Some(c),
+            _ => digit_read(c),
         })
         .collect();
     fixed?.parse().ok()
+}
+
+/// The digit a character stands for as OCR reads digits: itself, or a letter that looks like
+/// one (`O` and `D` for 0, `I` and `l` for 1, `S` for 5, `B` for 8, `Z` for 2).
+fn digit_read(c: char) -> Option<char> {
+    match c {
+        '0'..='9' => Some(c),
+        'O' | 'o' | 'D' => Some('0'),
+        'I' | 'l' | '|' => Some('1'),
+        'S' | 's' => Some('5'),
+        'B' => Some('8'),
+        'Z' | 'z' => Some('2'),
+        _ => None,
+    }
 }
 
 struct Ctx<'a> {
@@ -530,7 +539,11 @@ fn alarm(c: &mut Ctx<'_>, v: &Vocabulary, i: usize, toks: &[String]) -> bool {
         .iter()
         .map(|t| similarity(&line.text.to_uppercase(), &t.to_uppercase()))
         .fold(0.0, f64::max);
-    let (code, text, sim) = if prefixed || numeric {
+    let worded = worded_alarm(c.o, toks);
+    let (code, text, sim) = if let Some((sim, code)) = worded {
+        let text = line.text.split_whitespace().skip(2);
+        (Some(code), text.collect::<Vec<_>>().join(" "), sim)
+    } else if prefixed || numeric {
         (
             Some(first.to_string()),
             line.text
@@ -557,6 +570,34 @@ fn alarm(c: &mut Ctx<'_>, v: &Vocabulary, i: usize, toks: &[String]) -> bool {
     c.source("alarm", i, score);
     c.states.push((state, score, i));
     true
+}
+
+/// An alarm message that says it is one, on any control: the word `ALARM` (or `ALM`), a code of
+/// three digits or more, and text (`ALARM 1010 SPINDLE OVERHEAT`, `ALM 0085 OVERRUN ERROR`; a
+/// machine builder's own messages read so on LinuxCNC and other controls whose vocabulary lists
+/// no such codes). The word may be misread by a letter (`ALAAM`), the code's digits as the
+/// letters that look like them (`1O1O` is 1010, as [`digit_read`] reads them). Returns how like
+/// the word the first token is, and the code.
+fn worded_alarm(o: &MatchOptions, toks: &[String]) -> Option<(f64, String)> {
+    let [word, code, rest @ ..] = toks else {
+        return None;
+    };
+    let sim = if word == "ALM" {
+        1.0
+    } else {
+        similarity(word, "ALARM")
+    };
+    let code = code.trim_end_matches(':');
+    let digits = code.chars().filter(char::is_ascii_digit).count();
+    let has_text = rest
+        .iter()
+        .any(|t| t.chars().filter(char::is_ascii_alphabetic).count() >= 2);
+    if sim < o.min_similarity || code.len() < 3 || 2 * digits < code.len() || !has_text {
+        return None;
+    }
+    // Only digits and letters read for them; the code as the digits they stand for.
+    let fixed: String = code.chars().map(digit_read).collect::<Option<String>>()?;
+    Some((sim, fixed))
 }
 
 /// The state an alarm message stands for: EMERGENCY when it names the emergency stop (Fanuc's

@@ -684,3 +684,30 @@ fn linuxcnc_interpreter_errors_are_alarms() {
         Execution::Alarm
     );
 }
+
+#[test]
+fn an_alarm_that_says_it_is_one_is_an_alarm_on_any_control() {
+    // A machine builder's message on an AXIS status bar, read at 6 px (seed 74 at 26.9 s): the
+    // LinuxCNC vocabulary lists no such codes, the word and the code say what it is.
+    for (text, code) in [
+        ("ALARM 1010 SPINDLE OVERHEAT", "1010"),
+        ("ALAAM 10IO SPINDILE OVERHEAT", "1010"),
+        ("ALM 0085 OVERRUN ERROR", "0085"),
+    ] {
+        let f = read("linuxcnc", &[text, "Vel: 0.00"]);
+        assert_eq!(f.execution, Execution::Alarm, "{text}: {f:?}");
+        assert_eq!(f.fields.alarms[0].code.as_deref(), Some(code), "{text}");
+        assert!(f.fields.alarms[0].text.ends_with("OVERHEAT") || code == "0085");
+    }
+    // The word alone, with a label after it, or with a number and no text is no alarm message.
+    for text in [
+        "ALARM",
+        "ALARM MESSAGE",
+        "ALARM 1010",
+        "ALARM 10.5 SPINDLE",
+        "ALARM H1 LOW",
+    ] {
+        let f = read("linuxcnc", &[text]);
+        assert!(f.fields.alarms.is_empty(), "{text}: {f:?}");
+    }
+}
