@@ -227,7 +227,7 @@ pub fn mode_line_phrases(vocabularies: &[Vocabulary], x: f32, y: f32) -> Phrases
     Phrases::new(
         vocabularies
             .iter()
-            .filter(|v| v.region_at(x, y) == Some(Region::ModeLine))
+            .filter(|v| on_mode_line(v, x, y))
             .flat_map(|v| {
                 v.execution
                     .iter()
@@ -236,6 +236,11 @@ pub fn mode_line_phrases(vocabularies: &[Vocabulary], x: f32, y: f32) -> Phrases
                     .chain(&v.ignore)
             }),
     )
+}
+
+/// Whether the point `(x, y)` (fractions of the screen) lies on `v`'s mode line.
+fn on_mode_line(v: &Vocabulary, x: f32, y: f32) -> bool {
+    v.region_at(x, y) == Some(Region::ModeLine)
 }
 
 /// Whether `a` and `b` are the same but for one letter at the start or the end (`STOP` and
@@ -446,17 +451,15 @@ impl Reader {
         };
         // The text lines, and the word blobs where the layout puts the status word (read, and
         // kept only if they read as one of its words).
-        let on_mode_line = |b: &BBox| {
+        let on_a_mode_line = |b: &BBox| {
             let (x, y) = b.centre_in(screen);
-            opts.vocabularies
-                .iter()
-                .any(|v| v.region_at(x, y) == Some(Region::ModeLine))
+            opts.vocabularies.iter().any(|v| on_mode_line(v, x, y))
         };
         let crops: Vec<LineCrop> = segment_leaves(&gray, &segment)
             .into_iter()
             .filter_map(|l| {
                 let tentative = !l.is_text;
-                (l.is_text || (small_word_blob(&l.features, &segment) && on_mode_line(&l.bbox)))
+                (l.is_text || (small_word_blob(&l.features, &segment) && on_a_mode_line(&l.bbox)))
                     .then(|| {
                         let (bbox, gray) = crop_with_margin(&gray, l.bbox);
                         LineCrop {
