@@ -19,6 +19,10 @@
 //! 5. A leaf too sparse to be text and far taller and wider than the screen's lines that the
 //!    higher contrast does not part (a status line glued to the outlines of soft keys below it)
 //!    is cut again without its outlines: the tall, sparse ink components in it.
+//! 6. A leaf taller than a line that neither of those parts and that holds a highlight bar (a
+//!    run of rows of another shade than the rows around the leaf: the listing's bar behind the
+//!    block being run) is cut again with an ink map of its own for the bar's rows and for the
+//!    rows beside it, so the bar's text is found on the bar's own background.
 
 use crate::binarize::{is_flat, local_contrast_mask_on};
 use crate::geometry::{BBox, PixRect};
@@ -268,7 +272,8 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
                             (!leaf.is_text)
                                 .then(|| recut_without_frames(&mask, r, opts, line_h))
                                 .flatten()
-                        });
+                        })
+                        .or_else(|| recut_by_shade(gray, params, r, opts, line_h));
                 match parts {
                     Some(parts) => out.extend(parts),
                     None => out.push(leaf),
@@ -279,6 +284,138 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     }
     reading_order(&mut out);
     out
+}
+
+/// Gray levels by which a highlight bar's rows must differ from the rows around a leaf.
+const BAR_SHADE: i32 = 30;
+/// How far the rows just above and just below a leaf may differ for them to be one background.
+const BAR_SPREAD: i32 = 15;
+
+/// The text lines of a leaf at least 1.3 typical line heights high and 8 wide that holds a
+/// highlight bar, cut again with the bar's rows apart from the rest; `None` when the leaf holds
+/// no bar or no text comes of it.
+///
+/// A camera's view of a listing's highlight bar (AXIS's light blue bar behind the block being
+/// run, 9 px high behind 5 px text on a screen 480 px wide): the ink map's window is wider than
+/// the bar is high, so every pixel inside the bar is darker than its neighbourhood's mean, which
+/// holds the white around it. The text in it is lost in the bar, and the bar glues itself to
+/// the line next to it. The background is the median gray of the rows just outside the leaf
+/// (the nearest above and below, up to three out, that agree within [`BAR_SPREAD`]); on the
+/// leaf's columns, a bar's row has at most a tenth of its pixels within [`BAR_SHADE`] of it, and
+/// a run of at least a line height of such rows, less the rows at its ends off the bar's level
+/// (its blurred edges), is a bar. The bar's rows and the background's rows beside it each get an
+/// ink map of their own (the bar's own background and polarity: the cleanup's polarity per
+/// region), and the text leaves at most 1.3 line heights high replace the leaf.
+fn recut_by_shade(
+    gray: &GrayImage,
+    (window, delta, camera): (u32, u8, bool),
+    r: PixRect,
+    opts: &SegmentOptions,
+    line_h: u32,
+) -> Option<Vec<Leaf>> {
+    if (r.h() as f32) < 1.3 * line_h as f32 || r.w() < 8 * line_h {
+        return None;
+    }
+    // Per row of the leaf's columns: its quartiles and median, and the share of it near `bg`.
+    let row_stats = |y: u32, bg: i32| -> ([i32; 3], f32) {
+        let mut v: Vec<u8> = (r.x0..r.x1).map(|x| gray.get_pixel(x, y).0[0]).collect();
+        v.sort_unstable();
+        let q = |p: usize| i32::from(v[(v.len() - 1) * p / 4]);
+        let near = v
+            .iter()
+            .filter(|&&p| (i32::from(p) - bg).abs() < BAR_SHADE)
+            .count();
+        ([q(1), q(2), q(3)], near as f32 / v.len() as f32)
+    };
+    // The background: the nearest rows above and below the leaf, up to three rows out (past a
+    // bar's blurred edge), whose medians agree.
+    let level = |y: u32| row_stats(y, 0).0[1];
+    let above: Vec<i32> = (1..=3)
+        .filter_map(|d| r.y0.checked_sub(d))
+        .map(level)
+        .collect();
+    let below: Vec<i32> = (r.y1..(r.y1 + 3).min(gray.height())).map(level).collect();
+    let bg = (0..above.len() + below.len()).find_map(|sum| {
+        (0..=sum).find_map(|i| {
+            let (a, b) = (above.get(i)?, below.get(sum - i)?);
+            ((a - b).abs() <= BAR_SPREAD).then_some((a + b) / 2)
+        })
+    })?;
+    let stats: Vec<([i32; 3], f32)> = (r.y0..r.y1).map(|y| row_stats(y, bg)).collect();
+    // A bar's row: at most a tenth of it near the background (a row of text on the background
+    // has the background between its strokes, however blurred: a third of it or more).
+    let in_bar = |(_, near): &([i32; 3], f32)| *near <= 0.1;
+    let mut levels: Vec<i32> = stats.iter().filter(|s| in_bar(s)).map(|s| s.0[1]).collect();
+    if levels.is_empty() {
+        return None;
+    }
+    levels.sort_unstable();
+    let bar_level = levels[levels.len() / 2];
+    // Each row is the bar's, the background's (one of its quartiles there: the text of either
+    // polarity takes the other), or the blurred edge between them (neither).
+    let kind = |s: &([i32; 3], f32)| -> Option<bool> {
+        let [q1, _, q3] = s.0;
+        if in_bar(s) {
+            Some(true)
+        } else if (q1 - bg).abs().min((q3 - bg).abs()) <= BAR_SPREAD {
+            Some(false)
+        } else {
+            None
+        }
+    };
+    // Runs of rows of one kind, as (bar, first row, end row) in image rows; a bar's run without
+    // the rows at its ends that are off the bar's level (its blurred edges, which the text's
+    // rows inside it are not: they have the bar between their strokes).
+    let mut runs: Vec<(bool, u32, u32)> = Vec::new();
+    let mut last: Option<bool> = None;
+    for (i, s) in stats.iter().enumerate() {
+        let y = r.y0 + i as u32;
+        let k = kind(s);
+        match (k, runs.last_mut()) {
+            (Some(k), Some(run)) if last == Some(k) => run.2 = y + 1,
+            (Some(k), _) => runs.push((k, y, y + 1)),
+            (None, _) => {}
+        }
+        last = k;
+    }
+    let off_level = |y: u32| (stats[(y - r.y0) as usize].0[1] - bar_level).abs() > BAR_SPREAD;
+    for run in runs.iter_mut().filter(|run| run.0) {
+        while run.1 < run.2 && off_level(run.1) {
+            run.1 += 1;
+        }
+        while run.1 < run.2 && off_level(run.2 - 1) {
+            run.2 -= 1;
+        }
+    }
+    if !runs.iter().any(|&(b, a, e)| b && e - a >= line_h) {
+        return None;
+    }
+    // Each run gets an ink map of its own: the bar's background and polarity are its own, and
+    // the background's rows are cut without the bar's edge beside them.
+    let mut parts = Vec::new();
+    for &(bar, y0, y1) in runs.iter().filter(|run| run.2 > run.1) {
+        let crop = image::imageops::crop_imm(gray, r.x0, y0, r.w(), y1 - y0).to_image();
+        let mut own = local_contrast_mask_on(&crop, window, delta, camera);
+        remove_rules(&mut own);
+        let whole = PixRect {
+            x0: 0,
+            y0: 0,
+            x1: r.w(),
+            y1: y1 - y0,
+        };
+        let mut pieces = Vec::new();
+        cut(&own, whole, opts, line_h, 0, &mut pieces);
+        // The bar's own map marks only the cores of its blurred strokes: a row more each way,
+        // within the bar, is the text's height on the screen's map.
+        if bar {
+            for p in &mut pieces {
+                (p.y0, p.y1) = (p.y0.saturating_sub(1), (p.y1 + 1).min(y1 - y0));
+            }
+        }
+        parts.extend(text_leaves(&own, pieces, opts, (r.x0, y0)));
+    }
+    parts.retain(|l| l.features.height as f32 <= 1.3 * line_h as f32);
+    (!parts.is_empty()).then_some(parts)
 }
 
 /// Ink density under which a leaf hardly taller than a line is tried again at a higher contrast.
@@ -903,6 +1040,58 @@ mod tests {
         );
         // No key's outline is taken for a line.
         assert!(lines.iter().all(|l| l.h <= 15.0), "{lines:?}");
+    }
+
+    #[test]
+    fn the_text_in_a_highlight_bar_of_a_small_listing_is_found() {
+        // A camera's view of AXIS's listing, 5 px text 10 px apart, the block being run on a
+        // light blue bar (gray 160) hardly taller than two lines, its edges blurred into the
+        // rows beside it: the ink map's window is wider than the bar is high, so all of the
+        // bar is ink, glued to the line under it.
+        let mut img = blank(400, 330, 245);
+        for row in 0..7u32 {
+            let y = 150 + row * 10;
+            if row == 2 {
+                for x in 10..390 {
+                    img.put_pixel(x, y - 2, Luma([200]));
+                    for dy in -1..8i32 {
+                        img.put_pixel(x, (y as i32 + dy) as u32, Luma([160]));
+                    }
+                    img.put_pixel(x, y + 8, Luma([180]));
+                }
+                fake_text(&mut img, 20, y + 1, 14, 4, 60);
+            } else {
+                fake_text(&mut img, 20, y, 16, 5, 60);
+            }
+        }
+        let opts = SegmentOptions {
+            camera: Some(true),
+            ..SegmentOptions::default()
+        };
+        let lines = segment_lines(&img, &opts);
+        // The bar's text, as high as the text (a row more each way than its strokes' cores),
+        // as wide as its 14 characters, and the line under the bar on its own.
+        let in_bar = |l: &&BBox| l.y >= 169.0 && l.y + l.h <= 178.0;
+        assert!(
+            lines
+                .iter()
+                .filter(in_bar)
+                .any(|l| (l.x - 20.0).abs() <= 1.0
+                    && (80.0..=86.0).contains(&l.w)
+                    && (4.0..=7.0).contains(&l.h)),
+            "{lines:?}"
+        );
+        assert!(
+            lines
+                .iter()
+                .any(|l| (l.y - 180.0).abs() <= 1.0 && l.h <= 6.0),
+            "{lines:?}"
+        );
+        // The bar's empty end is no text, and nothing is as tall as the bar.
+        assert!(
+            lines.iter().all(|l| l.x + l.w <= 130.0 && l.h <= 7.0),
+            "{lines:?}"
+        );
     }
 
     #[test]

@@ -1001,37 +1001,71 @@ const MARK_LIGHT: i32 = 128;
 /// `N3565 M30`, 11.6 px right of the others at 6 px high) starts that much further right.
 const LISTING_INDENT: f32 = 3.0;
 
+/// How far (in line heights) from a listed block the lines that show its listing's background
+/// may lie: AXIS lists 7 to 10 blocks about 1.7 line heights apart, so this reaches the
+/// listing's other lines both ways without reaching the status bar below it.
+const LISTING_REACH: f32 = 6.0;
+/// How many lines read near a block, blocks or not, show its listing's background: a listing's
+/// neighbours on both sides (a block with one line read beside it and the status bar below
+/// could have either shade).
+const LISTING_OTHERS: usize = 3;
+
 /// The block a listing marks as the one being run: among listed blocks standing in one column
-/// (left edges within [`LISTING_INDENT`] line heights of each other), the only one whose background differs
-/// from theirs by [`MARK_CONTRAST`] or more, where they agree within [`MARK_SPREAD`] and are
-/// light ([`MARK_LIGHT`]); of two blocks of two shades either could be the marked one, so
-/// neither is taken. The marked one must read as a listing's line, with its number (`3: `) or
-/// a sequence number (`N0435`): a fragment (`M0` of a word cut in two) tells nothing.
+/// (left edges within [`LISTING_INDENT`] line heights of each other), the only one whose
+/// background differs from theirs by [`MARK_CONTRAST`] or more, where they agree within
+/// [`MARK_SPREAD`] and are light ([`MARK_LIGHT`]); of two blocks of two shades either could be
+/// the marked one, so neither is taken. The marked one must read as a listing's line, with its
+/// number (`3: `) or a sequence number (`N0435`): a fragment (`M0` of a word cut in two) tells
+/// nothing.
+///
+/// When the blocks read do not tell (two blocks of two shades: the rest of the listing too
+/// garbled to parse, as on a screen 480 px wide), the other lines read in the block's column
+/// within [`LISTING_REACH`] line heights of it, blocks or not and [`LISTING_OTHERS`] at least,
+/// stand for the listing's background.
 fn marked_block<'a>(lines: &[TextLine], gcode: &'a [GcodeLine]) -> Option<&'a GcodeLine> {
-    let bg = |g: &GcodeLine| i32::from(lines[g.line].background);
+    let column = |a: &TextLine, b: &TextLine| {
+        (a.bbox.x - b.bbox.x).abs() <= LISTING_INDENT * a.bbox.h.max(b.bbox.h)
+    };
+    let blocks: Vec<usize> = gcode.iter().map(|g| g.line).collect();
+    let all: Vec<usize> = (0..lines.len()).collect();
+    marked_among(lines, gcode, &blocks, 1, |a, b| column(a, b)).or_else(|| {
+        marked_among(lines, gcode, &all, LISTING_OTHERS, |a, b| {
+            column(a, b) && (a.bbox.y - b.bbox.y).abs() <= LISTING_REACH * a.bbox.h.max(b.bbox.h)
+        })
+    })
+}
+
+/// The only listed block of `gcode` whose background stands apart from that of the lines of
+/// `others` (indices into `lines`) that are `beside` it, `least` of them at least (see
+/// [`marked_block`]).
+fn marked_among<'a>(
+    lines: &[TextLine],
+    gcode: &'a [GcodeLine],
+    others: &[usize],
+    least: usize,
+    beside: impl Fn(&TextLine, &TextLine) -> bool,
+) -> Option<&'a GcodeLine> {
+    let bg = |i: usize| i32::from(lines[i].background);
     let listed = |g: &GcodeLine| {
         g.repair.block.line_number().is_some()
             || after_listing_number(lines[g.line].text.trim()).is_some()
     };
-    let column = |a: &GcodeLine, b: &GcodeLine| {
-        let (a, b) = (&lines[a.line].bbox, &lines[b.line].bbox);
-        (a.x - b.x).abs() <= LISTING_INDENT * a.h.max(b.h)
-    };
     let mut marked = gcode.iter().filter(|g| {
-        let mut others: Vec<i32> = gcode
+        let mine = &lines[g.line];
+        let mut around: Vec<i32> = others
             .iter()
-            .filter(|o| o.line != g.line && column(g, o))
-            .map(bg)
+            .filter(|&&i| i != g.line && beside(mine, &lines[i]))
+            .map(|&i| bg(i))
             .collect();
-        if others.is_empty() {
+        if around.len() < least.max(1) {
             return false;
         }
-        others.sort_unstable();
-        let median = others[others.len() / 2];
+        around.sort_unstable();
+        let median = around[around.len() / 2];
         listed(g)
             && median >= MARK_LIGHT
-            && others.iter().all(|&b| (b - median).abs() <= MARK_SPREAD)
-            && (bg(g) - median).abs() >= MARK_CONTRAST
+            && around.iter().all(|&b| (b - median).abs() <= MARK_SPREAD)
+            && (bg(g.line) - median).abs() >= MARK_CONTRAST
     });
     match (marked.next(), marked.next()) {
         (Some(g), None) => Some(g),
@@ -1040,18 +1074,28 @@ fn marked_block<'a>(lines: &[TextLine], gcode: &'a [GcodeLine]) -> Option<&'a Gc
 }
 
 /// Whether LinuxCNC (the control whose AXIS screen marks its listing) could run the block: one
-/// `N` word at most, and only the M codes it has (M0–M9, M30, M48–M53, M60–M68, M70–M73,
+/// word a letter at most (G and M aside), and only the M codes it has (M0–M9, M30, M48–M53, M60–M68, M70–M73,
 /// M98–M99, and M100–M199 for the user's own). A listed line misread into another block (`M01`
 /// as `M31` or `N01`) would otherwise be taken for a block that commands no stop.
 fn runs_on_linuxcnc(b: &Block) -> bool {
-    let numbers = b.words().filter(|w| w.letter == 'N').count();
+    // Two words of one letter other than G and M (`W6435 W1`, `M01` misread in seed 72 at
+    // 23.4 s) are refused: RS274NGC's "Multiple x words on one line" and its kin, one error per
+    // letter (NCE_MULTIPLE_X_WORDS_ON_ONE_LINE and so on); N is one of them.
+    let mut letters: Vec<char> = b
+        .words()
+        .map(|w| w.letter)
+        .filter(|l| !matches!(l, 'G' | 'M'))
+        .collect();
+    letters.sort_unstable();
+    if letters.windows(2).any(|p| p[0] == p[1]) {
+        return false;
+    }
     // M61 (set the current tool) takes its tool in a Q word: without one LinuxCNC refuses the
     // block ("M61 requires a Q parameter"); `M01` read as `M61` (seed 74 at 24.6 s) is no block.
     let m61 = b
         .words()
         .any(|w| w.letter == 'M' && matches!(w.value, Expr::Number(v) if v == 61.0));
-    numbers <= 1
-        && (!m61 || b.words().any(|w| w.letter == 'Q'))
+    (!m61 || b.words().any(|w| w.letter == 'Q'))
         && b.words().all(|w| match (w.letter, &w.value) {
             ('M', Expr::Number(v)) => {
                 v.fract() == 0.0

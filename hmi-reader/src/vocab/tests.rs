@@ -306,7 +306,14 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
     assert!(!axis(&[(4, 170)], "Idle").ambiguous);
     // The bar's line misread into a block LinuxCNC cannot run (an M code it has not, a second
     // N word: `M01` read as `M31` or `N01`): no block is known, not a block without a stop.
-    for misread in ["3: N3431 M31", "3: N6435 N01", "3: N9425 M61"] {
+    // Two words of one letter (`M01` read as `W1` beside `N0435` read as `W6435`) are no block
+    // either: RS274NGC refuses "multiple W words on one line".
+    for misread in [
+        "3: N3431 M31",
+        "3: N6435 N01",
+        "3: N9425 M61",
+        "3: W6435 W1",
+    ] {
         let f = axis_as("linuxcnc", &[(2, 190)], "Paused", Some(misread));
         assert_eq!(f.fields.block, None, "{misread}: {f:?}");
         assert!(f.ambiguous, "{misread}");
@@ -414,6 +421,29 @@ fn a_listing_without_a_header_tells_the_block_being_run_by_its_bar() {
         &MatchOptions::default(),
     );
     assert_eq!(f.fields.block, None);
+    // The rest of the listing read too garbled to parse (a screen 480 px wide) still shows
+    // the listing's background beside them: the block of the other shade is on the bar. Its
+    // backgrounds spread (glare), or lines too far below to be the listing's, tell nothing.
+    let garbled = |bgs: [u8; 4], from: f32| -> ScreenFields {
+        let mut lines = two.clone();
+        for (i, bg) in bgs.into_iter().enumerate() {
+            lines.push(TextLine {
+                background: bg,
+                ..line("RMMMERRMMEM", 95.0, from + 12.0 * i as f32, 0.4)
+            });
+        }
+        read_fields(
+            &lines,
+            &[Vocabulary::bundled("linuxcnc").unwrap()],
+            &MatchOptions::default(),
+        )
+    };
+    let f = garbled([238, 242, 236, 240], 367.0);
+    assert_eq!(f.fields.block.as_deref(), Some("N0435 M01"));
+    assert_eq!(f.execution, Execution::OptionalStop);
+    assert_eq!(garbled([238, 205, 236, 240], 367.0).fields.block, None);
+    let far = garbled([238, 242, 236, 240], 600.0);
+    assert_eq!((far.fields.block, far.ambiguous), (None, true));
     // A block of another shade that stands apart from the listing (an MDI line in its own
     // panel) marks nothing.
     let mut lines = vec![TextLine {
