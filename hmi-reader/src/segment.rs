@@ -904,15 +904,26 @@ fn small_blurred_line(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
         && shaped_with_runs_from(f, opts, 1.0)
 }
 
+/// The ink density up to which a word blob under 8 px high may be a status word.
+const SMALL_WORD_DENSITY: f32 = 0.8;
+
 /// A word under 8 px high blurred into one blob, no column between its letters left empty: as
 /// [`small_blurred_line`] but for the gap, so a slanted frame line or bar edge passes too unless
 /// its drift gives it away. Not text by itself; the reader reads such a leaf only where the
 /// layout puts a status word, and keeps it only if it reads as one.
 pub fn small_word_blob(f: &LeafFeatures, opts: &SegmentOptions) -> bool {
+    // A short word of tall letters fills more of its box than a line does: AXIS's `Idle` 5 px
+    // high, its `I`, `d` and `l` as high as the box, 0.76 (seed 52 at 34 s).
+    let density = if f.density <= SMALL_WORD_DENSITY {
+        f.density.min(opts.max_density_small)
+    } else {
+        f.density
+    };
+    let dense = LeafFeatures { density, ..*f };
     f.height < 8
         && f.width as f32 >= 2.0 * f.height as f32
         && f.drift <= opts.max_drift_small
-        && shaped_with_runs_from(f, opts, 1.0)
+        && shaped_with_runs_from(&dense, opts, 1.0)
 }
 
 #[cfg(test)]
@@ -1210,6 +1221,25 @@ mod tests {
             },
             &opts
         ));
+        // AXIS's `Idle` 5 px high (seed 52, frame 272): a short word of tall letters, denser
+        // than a line may be, is a word; a blob denser still is a block.
+        let idle = LeafFeatures {
+            height: 5,
+            width: 11,
+            density: 0.76,
+            runs_per_column: 1.0,
+            gaps: 0.0,
+            drift: 0.05,
+        };
+        assert!(!is_text(&idle, &opts));
+        assert!(small_word_blob(&idle, &opts));
+        assert!(!small_word_blob(
+            &LeafFeatures {
+                density: 0.85,
+                ..idle
+            },
+            &opts
+        ));
     }
 
     #[test]
@@ -1263,6 +1293,34 @@ mod tests {
             before.sort_unstable();
             after.sort_unstable();
             proptest::prop_assert_eq!(before, after);
+        }
+
+        #[test]
+        fn bands_of_any_shade_with_text_on_them_are_cut_inside_the_image(
+            bands in proptest::collection::vec((1u32..14, 0u8..=255, proptest::option::of(0u8..=255)), 1..24),
+            camera in proptest::bool::ANY,
+        ) {
+            // Rows of bands of random shades and heights (bars, edges, one-row lines), some with
+            // fake text on them: whatever the shades, the cut stays inside the image.
+            let h: u32 = bands.iter().map(|b| b.0).sum();
+            let mut img = blank(160, h, 0);
+            let mut y = 0;
+            for &(bh, shade, text) in &bands {
+                for yy in y..y + bh {
+                    for x in 0..160 {
+                        img.put_pixel(x, yy, Luma([shade]));
+                    }
+                }
+                if let Some(v) = text.filter(|_| bh >= 3) {
+                    fake_text(&mut img, 4, y + 1, 20, bh - 2, v);
+                }
+                y += bh;
+            }
+            let opts = SegmentOptions { camera: Some(camera), ..SegmentOptions::default() };
+            for l in segment_leaves(&img, &opts) {
+                proptest::prop_assert!(l.bbox.x >= 0.0 && l.bbox.y >= 0.0);
+                proptest::prop_assert!(l.bbox.x + l.bbox.w <= 160.0 && l.bbox.y + l.bbox.h <= h as f32);
+            }
         }
     }
 

@@ -1002,12 +1002,11 @@ const MARK_LIGHT: i32 = 128;
 const LISTING_INDENT: f32 = 3.0;
 
 /// How far (in line heights) from a listed block the lines that show its listing's background
-/// may lie: AXIS lists 7 to 10 blocks about 1.7 line heights apart, so this reaches the
-/// listing's other lines both ways without reaching the status bar below it.
+/// may lie: AXIS lists 7 to 10 blocks about 1.7 line heights apart, so this reaches three of
+/// the listing's other lines on each side (and, from its last lines, the status bar below).
 const LISTING_REACH: f32 = 6.0;
-/// How many lines read near a block, blocks or not, show its listing's background: a listing's
-/// neighbours on both sides (a block with one line read beside it and the status bar below
-/// could have either shade).
+/// How many lines read near a block, blocks or not, must show its listing's background: with
+/// fewer (one other listed line and the status bar below), either shade could be the bar's.
 const LISTING_OTHERS: usize = 3;
 
 /// The block a listing marks as the one being run: among listed blocks standing in one column
@@ -1074,13 +1073,15 @@ fn marked_among<'a>(
 }
 
 /// Whether LinuxCNC (the control whose AXIS screen marks its listing) could run the block: one
-/// word a letter at most (G and M aside), and only the M codes it has (M0–M9, M30, M48–M53, M60–M68, M70–M73,
-/// M98–M99, and M100–M199 for the user's own). A listed line misread into another block (`M01`
-/// as `M31` or `N01`) would otherwise be taken for a block that commands no stop.
+/// word a letter at most (G and M aside), and only the M codes it has (M0–M9, M30, M48–M53,
+/// M60–M68, M70–M73, M98–M99, and M100–M199 for the user's own). A listed line misread into
+/// another block (`M01` as `M31` or `N01`) would otherwise be taken for a block that commands no
+/// stop.
 fn runs_on_linuxcnc(b: &Block) -> bool {
-    // Two words of one letter other than G and M (`W6435 W1`, `M01` misread in seed 72 at
-    // 23.4 s) are refused: RS274NGC's "Multiple x words on one line" and its kin, one error per
-    // letter (NCE_MULTIPLE_X_WORDS_ON_ONE_LINE and so on); N is one of them.
+    // Two words of one letter other than G and M (`W6435 W1`: `N0435 M01` misread in seed 72
+    // at 23.4 s) are refused: RS274NGC's "Multiple x words on one line" and its kin, one error
+    // per letter (NCE_MULTIPLE_X_WORDS_ON_ONE_LINE and so on). A block has one number, so a
+    // second N word is refused with them.
     let mut letters: Vec<char> = b
         .words()
         .map(|w| w.letter)
