@@ -286,9 +286,12 @@ pub fn segment_leaves(gray: &GrayImage, opts: &SegmentOptions) -> Vec<Leaf> {
     out
 }
 
-/// Gray levels by which a highlight bar's rows must differ from the rows around a leaf.
+/// Gray levels within which a pixel of a leaf is of the background around it: a highlight
+/// bar's row has at most a tenth of such pixels.
 const BAR_SHADE: i32 = 30;
-/// How far the rows just above and just below a leaf may differ for them to be one background.
+/// Gray levels within which two levels are one: the rows just above and just below a leaf (one
+/// background), a bar's row and the bar's median level (not its blurred edge), and a row's
+/// quartile and the background (a row of the background, with or without text).
 const BAR_SPREAD: i32 = 15;
 
 /// The text lines of a leaf at least 1.3 typical line heights high and 8 wide that holds a
