@@ -132,10 +132,13 @@ const AXES: &str = "XYZABCUVW";
 
 /// The least line confidence for a state word read exactly on the mode line, where the
 /// screen's layout puts it, to count (elsewhere [`MatchOptions::min_score`]). AXIS's status
-/// word at 5–6 px decodes exactly as its word with character confidences of 0.3–0.5: on the
-/// six AXIS-like rendered recordings (both renderings, from 19 s), 73 such reads named the
-/// state the screen showed and none another; below 0.3, 1 of 7 was wrong (BENCHMARKS.md).
-pub const MODE_LINE_MIN_SCORE: f32 = 0.3;
+/// word at 4–6 px decodes exactly as its word with character confidences of 0.25–0.5: on the
+/// six AXIS-like rendered recordings (both renderings, from 19 s), 628 such reads from 0.3 up
+/// named the state the screen showed and none another; from 0.25 to 0.3, 7 did and 1 did not
+/// (`Idle` at 0.253 while the screen showed `Running`), which the fusion's votes outweigh;
+/// below 0.25, 5 more did (BENCHMARKS.md, session 28). From 0.25, seed 52's READY after its
+/// e-stop is found, 1.02 s after it, where 0.3 missed it.
+pub const MODE_LINE_MIN_SCORE: f32 = 0.25;
 
 /// Reads the lines with the best-fitting of `vocabularies` (the one whose words explain most of
 /// the screen; ties go to the first), without screen regions (for lines whose place on the

@@ -688,10 +688,8 @@ fn a_state_word_read_exactly_on_the_mode_line_counts_at_a_lower_confidence() {
     assert_eq!(at("Running", 0.02, 0.5, 0.4).execution, Execution::Unknown);
     // Nor does a word read only nearly (`Runnin`) at that confidence, nor one under the floor.
     assert_eq!(at("Runnin", 0.02, 0.96, 0.4).execution, Execution::Unknown);
-    assert_eq!(
-        at("Running", 0.02, 0.96, 0.25).execution,
-        Execution::Unknown
-    );
+    assert_eq!(at("Running", 0.02, 0.96, 0.27).execution, Execution::Active);
+    assert_eq!(at("Running", 0.02, 0.96, 0.2).execution, Execution::Unknown);
     // At the usual confidence the word counts anywhere.
     assert_eq!(at("Running", 0.02, 0.5, 0.6).execution, Execution::Active);
 }
