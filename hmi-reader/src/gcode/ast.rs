@@ -56,6 +56,21 @@ impl Block {
             .map(|v| v as u64)
     }
 
+    /// How many of the block's words repeat a letter an earlier word has, G and M aside
+    /// (`X1 X2`): LinuxCNC refuses such a block ("Multiple x words on one line" and its kin,
+    /// one error per letter, NCE_MULTIPLE_X_WORDS_ON_ONE_LINE and so on in `rs274ngc_errors.cc`).
+    pub fn repeated_letters(&self) -> usize {
+        let mut seen: Vec<char> = Vec::new();
+        let mut repeats = 0;
+        for w in self.words().filter(|w| !matches!(w.letter, 'G' | 'M')) {
+            if seen.contains(&w.letter) {
+                repeats += 1;
+            }
+            seen.push(w.letter);
+        }
+        repeats
+    }
+
     /// Whether the block has nothing but comments (or nothing at all).
     pub fn is_empty(&self) -> bool {
         !self.tape_mark && self.items.iter().all(|i| matches!(i, Item::Comment(_)))

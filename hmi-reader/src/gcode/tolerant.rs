@@ -130,16 +130,7 @@ fn penalty(text: &str, b: &Block, o: &TolerantOptions) -> f32 {
         Err(_) => p += o.conflict,
     }
     // Repeated letters other than G and M (LinuxCNC rejects them).
-    let mut seen: Vec<char> = Vec::new();
-    for w in b.words() {
-        if w.letter == 'G' || w.letter == 'M' {
-            continue;
-        }
-        if seen.contains(&w.letter) {
-            p += o.conflict;
-        }
-        seen.push(w.letter);
-    }
+    p += o.conflict * b.repeated_letters() as f32;
     // Integer-only words with fractions (N, M, T, O) and G codes with two decimals.
     for w in b.words() {
         if let Some(v) = w.value.literal() {

@@ -1082,16 +1082,9 @@ fn marked_among<'a>(
 /// stop.
 fn runs_on_linuxcnc(b: &Block) -> bool {
     // Two words of one letter other than G and M (`W6435 W1`: `N0435 M01` misread in seed 72
-    // at 23.4 s) are refused: RS274NGC's "Multiple x words on one line" and its kin, one error
-    // per letter (NCE_MULTIPLE_X_WORDS_ON_ONE_LINE and so on). A block has one number, so a
-    // second N word is refused with them.
-    let mut letters: Vec<char> = b
-        .words()
-        .map(|w| w.letter)
-        .filter(|l| !matches!(l, 'G' | 'M'))
-        .collect();
-    letters.sort_unstable();
-    if letters.windows(2).any(|p| p[0] == p[1]) {
+    // at 23.4 s) are refused, as RS274NGC does ([`Block::repeated_letters`]). A block has one
+    // number, so a second N word is refused with them.
+    if b.repeated_letters() > 0 {
         return false;
     }
     // M61 (set the current tool) takes its tool in a Q word: without one LinuxCNC refuses the
