@@ -323,6 +323,7 @@ mod tests {
             assert_eq!(text_of(&dom, "field-program"), "O1234");
             assert_eq!(text_of(&dom, "field-mode"), "AUTOMATIC");
             assert_eq!(text_of(&dom, "cell"), "cell-7");
+            assert_eq!(text_of(&dom, "controller"), "not settled yet");
             assert!(
                 dom.contains("class=\"state hold\""),
                 "feed hold is drawn as a hold state"
@@ -376,6 +377,15 @@ mod tests {
                 "UNKNOWN is drawn apart from good states"
             );
             assert!(text_of(&dom, "state-note").contains("Not a machine state"));
+
+            // An auto cell settles on a family: the page says so by its next /status poll (5 s).
+            hub.set_controller("fanuc");
+            let dom = b.wait_for(
+                Duration::from_secs(8),
+                "the settled controller family",
+                |d| text_of(d, "controller") == "fanuc",
+            );
+            assert_eq!(text_of(&dom, "cell"), "cell-7");
             let evs = &dom[dom.find("id=\"events\"").unwrap()..];
             assert!(
                 evs.find("#3").unwrap() < evs.find("#2").unwrap(),
