@@ -355,6 +355,7 @@ pub fn run(a: Args) -> Result<()> {
             "wall_seconds": summary.wall_seconds,
             "speed": speed,
             "counters": counters,
+            "source_error": summary.source_error,
             "settled_controller": summary.settled_controller.as_ref().map(|(family, frame)| {
                 serde_json::json!({ "family": family, "after_frame": frame })
             }),
@@ -413,5 +414,14 @@ pub fn run(a: Args) -> Result<()> {
             println!("{line}");
         }
     }
-    Ok(())
+    // A video cut short is read up to the cut and reported above; the run still fails, so
+    // that a script sees the recording was not read to its end.
+    match summary.source_error {
+        Some(e) => anyhow::bail!(
+            "{e}\nthe run stopped there: its timeline and the files it wrote cover the {} frames ({:.1} s) before it",
+            summary.frames,
+            summary.source_seconds
+        ),
+        None => Ok(()),
+    }
 }

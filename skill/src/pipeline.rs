@@ -210,6 +210,9 @@ pub struct Summary {
     /// frame whose reading settled it: the frames after it were read with that family's words
     /// alone ([`ControllerChoice`]).
     pub settled_controller: Option<(String, u64)>,
+    /// Why the source stopped before its end (a video cut short, a frame that does not
+    /// decode), when it did: the run then covers the frames before, and says so.
+    pub source_error: Option<String>,
 }
 
 /// Sharpness of a gray crop: variance of its 4-neighbour Laplacian (values 0..1).
@@ -451,12 +454,17 @@ pub fn run(
     let mut last_ts = 0.0;
     let mut last_hub_frame = f64::NEG_INFINITY;
     let mut failure = None;
+    // A source that fails ends the run like its end: what was read before stays reported.
+    let mut source_error = None;
     while let Some(frame) = source.next_frame() {
         let frame = match frame {
             Ok(f) => f,
             Err(e) => {
                 hub.count(|c| c.source_errors += 1);
-                failure = Some(e.context(format!("reading {}", source.describe())));
+                source_error = Some(format!(
+                    "{:#}",
+                    e.context(format!("reading {}", source.describe()))
+                ));
                 break;
             }
         };
@@ -590,6 +598,7 @@ pub fn run(
         events,
         readings,
         settled_controller,
+        source_error,
     })
 }
 

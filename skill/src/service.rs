@@ -255,10 +255,16 @@ pub fn run(a: Args) -> Result<()> {
                         &mut Quiet,
                     );
                     match &r {
-                        Ok(s) => eprintln!(
-                            "{describe}: the source ended after {} frames; still serving the last state",
-                            s.frames
-                        ),
+                        Ok(s) => match &s.source_error {
+                            Some(e) => eprintln!(
+                                "{e}; the source stopped after {} frames; still serving the last state",
+                                s.frames
+                            ),
+                            None => eprintln!(
+                                "{describe}: the source ended after {} frames; still serving the last state",
+                                s.frames
+                            ),
+                        },
                         Err(e) => eprintln!("{describe}: {e:#}; still serving the last state"),
                     }
                 })

@@ -68,6 +68,8 @@ fn the_bundled_dry_run_reports_only_true_states_and_finds_most_changes() {
         String::from_utf8_lossy(&run.stderr)
     );
     let out: Value = serde_json::from_slice(run.stdout.trim_ascii()).unwrap();
+    // Read to its end: no source error.
+    assert!(out["source_error"].is_null(), "{}", out["source_error"]);
     assert_eq!(out["frames"], 320);
     let timeline = out["timeline"].as_array().unwrap();
     let spans = spans();
@@ -360,4 +362,56 @@ fn a_wrong_config_lists_every_problem() {
         assert!(err.contains(needle), "{needle:?} not in {err}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
+    let dir = temp("cut");
+    let bytes = std::fs::read(root().join("examples/recordings/demo/recording.avi")).unwrap();
+    // Three quarters of the file: the cut falls inside frame 239 (29.75 s), after the feed
+    // hold, the optional stop and the alarm.
+    let cut = dir.join("cut.avi");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let events = dir.join("events.jsonl");
+    let run = tend()
+        .current_dir(root())
+        .arg("dry-run")
+        .arg(&cut)
+        .args([
+            "--config",
+            "examples/cells/demo/cell.toml",
+            "--json",
+            "--events",
+        ])
+        .arg(&events)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success(),
+        "a cut recording must not pass as read whole"
+    );
+    assert!(
+        err.contains("cut.avi")
+            && err.contains("cut short")
+            && err.contains("the run stopped there"),
+        "{err}"
+    );
+    let out: Value = serde_json::from_slice(run.stdout.trim_ascii()).unwrap();
+    let frames = out["frames"].as_u64().unwrap();
+    assert!((200..320).contains(&frames), "{frames}");
+    assert!(out["source_error"].as_str().unwrap().contains("cut short"));
+    // What was read before the cut is reported, in the timeline and in the events file.
+    let timeline: Vec<&str> = out["timeline"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["execution"].as_str().unwrap())
+        .collect();
+    for state in ["FEED_HOLD", "OPTIONAL_STOP", "ALARM"] {
+        assert!(timeline.contains(&state), "{state} missing: {timeline:?}");
+    }
+    let written = std::fs::read_to_string(&events).unwrap();
+    assert_eq!(written.lines().count(), timeline.len());
+    std::fs::remove_dir_all(&dir).ok();
 }
