@@ -32,14 +32,14 @@ pub struct Args {
 }
 
 /// The service's own tables, checked together with every problem listed.
-struct ServiceTables {
+pub(crate) struct ServiceTables {
     serve: ServeConfig,
     shdr: Option<ShdrConfig>,
     mqtt: Option<MqttConfig>,
     webhook: Option<WebhookConfig>,
 }
 
-fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
+pub(crate) fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
     let name = cfg.file.display().to_string();
     let mut errors = Vec::new();
     let serve = match cfg.table.get("serve") {

@@ -361,6 +361,30 @@ fn a_wrong_config_lists_every_problem() {
     ] {
         assert!(err.contains(needle), "{needle:?} not in {err}");
     }
+    // The service's tables are checked by a dry run too, before the cell goes live.
+    let demo = root().join("examples/cells/demo");
+    let mut text = std::fs::read_to_string(demo.join("cell.toml")).unwrap();
+    text = text.replace(
+        "../../recordings/",
+        &format!("{}/", root().join("examples/recordings").display()),
+    );
+    for png in ["machine.png", "hmi.png", "machine_look_alike_1.png"] {
+        std::fs::copy(demo.join(png), dir.join(png)).unwrap();
+    }
+    text.push_str("[mqtt]\nurl = \"http//broker\"\n[webhook]\nurl = \"https://x\"\n");
+    std::fs::write(&cfg, text).unwrap();
+    let run = tend()
+        .args(["dry-run", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("mqtt.url = \"http//broker\"")
+            && err.contains("[webhook]: unknown field `url`"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
