@@ -578,6 +578,12 @@ pub fn sample_doc(
                     ),
                 );
             }
+            ("path", _) => {
+                return bad(
+                    "UNSUPPORTED",
+                    "path: filtering is not supported; this device has few data items, so take them all and pick by dataItemId".to_string(),
+                );
+            }
             _ => {
                 return bad(
                     "INVALID_REQUEST",
@@ -641,9 +647,49 @@ pub async fn probe(State(st): State<AppState>) -> Response {
     xml_response(StatusCode::OK, probe_doc(&st))
 }
 
+/// Why `/current` cannot answer `params` as asked, when it cannot: it serves the newest value
+/// of every item, so a parameter that asks for less or for another time is refused rather than
+/// answered with data the client did not ask for.
+fn current_params(params: &[(String, String)]) -> Result<(), (&'static str, String)> {
+    let Some((k, _)) = params.first() else {
+        return Ok(());
+    };
+    Err(match k.as_str() {
+            "at" => (
+                "UNSUPPORTED",
+                "at: the values at a sequence are not kept apart; read them with /sample?from=N&count=K, or ask /current for the newest".to_string(),
+            ),
+            "path" => (
+                "UNSUPPORTED",
+                "path: filtering is not supported; this device has few data items, so ask /current for all of them and pick by dataItemId".to_string(),
+            ),
+            "interval" | "heartbeat" => (
+                "UNSUPPORTED",
+                format!("{k}: streaming is not supported; poll /current or /sample?from=nextSequence instead"),
+            ),
+            _ => (
+                "INVALID_REQUEST",
+                format!("/current has no parameter {k:?}; ask /current with none"),
+            ),
+        })
+}
+
 /// `GET /current`.
-pub async fn current(State(st): State<AppState>) -> Response {
-    xml_response(StatusCode::OK, current_doc(&st))
+pub async fn current(
+    State(st): State<AppState>,
+    q: Result<Query<Vec<(String, String)>>, QueryRejection>,
+) -> Response {
+    let checked = match q {
+        Ok(Query(p)) => current_params(&p),
+        Err(e) => Err((
+            "INVALID_REQUEST",
+            format!("the query string cannot be read: {e}"),
+        )),
+    };
+    match checked {
+        Ok(()) => xml_response(StatusCode::OK, current_doc(&st)),
+        Err((code, msg)) => error(&st, StatusCode::BAD_REQUEST, code, &msg),
+    }
 }
 
 /// `GET /sample?from=&count=`.
@@ -677,9 +723,13 @@ pub async fn device_probe(st: State<AppState>, Path(device): Path<String>) -> Re
 }
 
 /// `GET /{device}/current`.
-pub async fn device_current(st: State<AppState>, Path(device): Path<String>) -> Response {
+pub async fn device_current(
+    st: State<AppState>,
+    Path(device): Path<String>,
+    q: Result<Query<Vec<(String, String)>>, QueryRejection>,
+) -> Response {
     match check_device(&st, &device) {
-        Ok(()) => current(st).await,
+        Ok(()) => current(st, q).await,
         Err(r) => r,
     }
 }
@@ -817,6 +867,29 @@ mod tests {
         assert_eq!(s, StatusCode::NOT_FOUND);
         validate(&err, "MTConnectError_1.4_1.0.xsd", "no-device");
         assert!(err.contains("NO_DEVICE"));
+        // /current answers with the newest value of every item, or refuses: never with
+        // values the client did not ask for (the newest for an `at`, all for a `path`).
+        for (q, code) in [
+            ("at=3", "UNSUPPORTED"),
+            ("path=//DataItem%5B@type=%22EXECUTION%22%5D", "UNSUPPORTED"),
+            ("interval=100", "UNSUPPORTED"),
+            ("colour=red", "INVALID_REQUEST"),
+        ] {
+            for route in ["/current", "/tend/current"] {
+                let (s, err) = body(&app, &format!("{route}?{q}")).await;
+                assert_eq!(s, StatusCode::BAD_REQUEST, "{route}?{q}");
+                assert!(
+                    err.contains(&format!("errorCode=\"{code}\"")),
+                    "{route}?{q}: {err}"
+                );
+            }
+        }
+        let (_, err) = body(&app, "/current?at=3").await;
+        validate(&err, "MTConnectError_1.4_1.0.xsd", "current-at");
+        assert!(err.contains("/sample?from=N"), "{err}");
+        let (s, err) = body(&app, "/sample?path=//Execution").await;
+        assert_eq!(s, StatusCode::BAD_REQUEST);
+        assert!(err.contains("errorCode=\"UNSUPPORTED\""), "{err}");
         let (s, err) = body(&app, "/sample?from=abc").await;
         assert_eq!(s, StatusCode::BAD_REQUEST);
         assert!(

@@ -64,9 +64,9 @@ pub fn document() -> Value {
     );
     let current = op(
         "MTConnect current observations",
-        "The newest value of every data item. UNKNOWN and UNAVAILABLE tend states are reported as UNAVAILABLE.",
+        "The newest value of every data item. UNKNOWN and UNAVAILABLE tend states are reported as UNAVAILABLE. Takes no parameters: at, path and interval are refused (UNSUPPORTED), any other INVALID_REQUEST, rather than answered with values not asked for.",
         json!([]),
-        json!({ "200": xml("MTConnectStreams 1.4") }),
+        json!({ "200": xml("MTConnectStreams 1.4"), "400": mtconnect_error() }),
     );
     let sample = op(
         "MTConnect observations from the event ring",
