@@ -49,7 +49,14 @@ pub(crate) fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTabl
                 s
             }
             Err(e) => {
-                errors.push(format!("[serve]: {}", e.message()));
+                // serde names no key for an address that does not parse: say which, and how.
+                let listen = v.get("listen").and_then(|l| l.as_str());
+                match listen.filter(|l| l.parse::<std::net::SocketAddr>().is_err()) {
+                    Some(l) => errors.push(format!(
+                        "[serve] listen = {l:?}: use IP:PORT, e.g. \"127.0.0.1:8080\" or \"0.0.0.0:8080\""
+                    )),
+                    None => errors.push(format!("[serve]: {}", e.message())),
+                }
                 ServeConfig::default()
             }
         },

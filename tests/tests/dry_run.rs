@@ -371,7 +371,9 @@ fn a_wrong_config_lists_every_problem() {
     for png in ["machine.png", "hmi.png", "machine_look_alike_1.png"] {
         std::fs::copy(demo.join(png), dir.join(png)).unwrap();
     }
-    text.push_str("[mqtt]\nurl = \"http//broker\"\n[webhook]\nurl = \"https://x\"\n");
+    text.push_str(
+        "[serve]\nlisten = \"localhost\"\n[mqtt]\nurl = \"http//broker\"\n[webhook]\nurl = \"https://x\"\n",
+    );
     std::fs::write(&cfg, text).unwrap();
     let run = tend()
         .args(["dry-run", "--config"])
@@ -381,7 +383,8 @@ fn a_wrong_config_lists_every_problem() {
     assert!(!run.status.success());
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(
-        err.contains("mqtt.url = \"http//broker\"")
+        err.contains("[serve] listen = \"localhost\": use IP:PORT")
+            && err.contains("mqtt.url = \"http//broker\"")
             && err.contains("[webhook]: unknown field `url`"),
         "{err}"
     );
