@@ -115,6 +115,18 @@ impl Default for ReaderConfig {
     }
 }
 
+/// What a cell's name may hold, as its error says it.
+pub const CELL_NAME_RULE: &str =
+    "use letters, digits, - and _ (it names MQTT topics and the MTConnect device)";
+
+/// Whether `name` can name a cell ([`CELL_NAME_RULE`]).
+pub fn valid_cell_name(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
 /// A loaded, checked cell config.
 #[derive(Clone, Debug)]
 pub struct CellConfig {
@@ -224,15 +236,8 @@ impl CellConfig {
             errors.push("[cell] is missing: add [cell] with name = \"...\"".into());
         }
         let cell_name = cell.map(|c| c.name).unwrap_or_default();
-        if table.contains_key("cell")
-            && (cell_name.is_empty()
-                || !cell_name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'))
-        {
-            errors.push(format!(
-                "[cell] name = {cell_name:?}: use letters, digits, - and _ (it names MQTT topics and the MTConnect device)"
-            ));
+        if table.contains_key("cell") && !valid_cell_name(&cell_name) {
+            errors.push(format!("[cell] name = {cell_name:?}: {CELL_NAME_RULE}"));
         }
         let mut source = None;
         let mut fps = None;

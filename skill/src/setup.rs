@@ -91,6 +91,10 @@ fn crop(img: &RgbImage, r: Rect, what: &str) -> Result<RgbImage> {
 
 /// Writes the templates and the config; prints the config's path.
 pub fn run(a: Args) -> Result<()> {
+    // Checked before anything is written: a config that would not load is no setup.
+    if !crate::config::valid_cell_name(&a.name) {
+        anyhow::bail!("--name {:?}: {}", a.name, crate::config::CELL_NAME_RULE);
+    }
     let machine = parse_box(&a.machine, "--machine")?;
     let hmi = parse_box(&a.hmi, "--hmi")?;
     crate::vocab::load(&a.vocabulary, None)

@@ -324,6 +324,29 @@ fn setup_writes_templates_and_a_config_that_a_dry_run_loads() {
         err.contains("--machine") && err.contains("864x486"),
         "{err}"
     );
+    // A name the config would refuse is refused before any file is written.
+    let named = tend()
+        .args(["setup", "--frame"])
+        .arg(&rec)
+        .args([
+            "--machine",
+            "10,10,50,50",
+            "--hmi",
+            "1,1,10,10",
+            "--name",
+            "cell 7",
+            "--out",
+        ])
+        .arg(dir.join("named"))
+        .output()
+        .unwrap();
+    assert!(!named.status.success());
+    let err = String::from_utf8_lossy(&named.stderr);
+    assert!(err.contains("--name \"cell 7\": use letters"), "{err}");
+    assert!(
+        !dir.join("named").exists(),
+        "setup wrote files for a config it refused"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
