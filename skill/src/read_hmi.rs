@@ -91,12 +91,26 @@ pub fn load_image(p: &Path) -> Result<image::RgbImage> {
             p.display()
         );
     };
-    let img = image::load_from_memory_with_format(&bytes, format).with_context(|| {
-        format!(
-            "{}: the image is corrupt or truncated; re-export or re-capture it",
-            p.display()
-        )
-    })?;
+    let img = match image::load_from_memory_with_format(&bytes, format) {
+        Ok(img) => img,
+        // A picture too large to decode in memory is not a corrupt one: say which it is.
+        Err(image::ImageError::Limits(e)) => {
+            let size = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+                .into_dimensions()
+                .map(|(w, h)| format!(" ({w}x{h})"))
+                .unwrap_or_default();
+            bail!(
+                "{}: the image{size} is too large to decode ({e}); scale it down or crop it to the screen",
+                p.display()
+            );
+        }
+        Err(e) => {
+            return Err(anyhow::Error::new(e).context(format!(
+                "{}: the image is corrupt or truncated; re-export or re-capture it",
+                p.display()
+            )));
+        }
+    };
     Ok(img.to_rgb8())
 }
 

@@ -66,11 +66,26 @@ fn bad_files_are_named_and_the_others_still_read() {
     let truncated = dir.join("truncated.png");
     std::fs::write(&truncated, &good[..good.len() / 3]).unwrap();
     let missing = dir.join("missing.png");
+    // A PNG whose header says 40000 x 40000 (a decompression bomb's shape, 65 bytes): too
+    // large to decode, which is not the same as corrupt.
+    let huge = dir.join("huge.png");
+    std::fs::write(
+        &huge,
+        [
+            0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a, 0x00, 0x00, 0x00, 0x0d, 0x49, 0x48,
+            0x44, 0x52, 0x00, 0x00, 0x9c, 0x40, 0x00, 0x00, 0x9c, 0x40, 0x01, 0x00, 0x00, 0x00,
+            0x00, 0x79, 0x77, 0x33, 0xa8, 0x00, 0x00, 0x00, 0x08, 0x49, 0x44, 0x41, 0x54, 0x78,
+            0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01, 0x48, 0x06, 0x89, 0xd2, 0x00, 0x00, 0x00,
+            0x00, 0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82u8,
+        ],
+    )
+    .unwrap();
     let out = tend()
         .args(["read-hmi", "--json"])
         .arg(&text)
         .arg(&truncated)
         .arg(&missing)
+        .arg(&huge)
         .arg(example("fanuc-like.png"))
         .output()
         .unwrap();
@@ -79,7 +94,7 @@ fn bad_files_are_named_and_the_others_still_read() {
         "a bad file makes the exit code non-zero"
     );
     let stderr = String::from_utf8_lossy(&out.stderr);
-    for p in [&text, &truncated, &missing] {
+    for p in [&text, &truncated, &missing, &huge] {
         assert!(
             stderr.contains(&p.display().to_string()),
             "stderr names {}: {stderr}",
@@ -88,15 +103,19 @@ fn bad_files_are_named_and_the_others_still_read() {
     }
     assert!(stderr.contains("not an image"), "{stderr}");
     assert!(stderr.contains("corrupt or truncated"), "{stderr}");
+    assert!(
+        stderr.contains("(40000x40000) is too large to decode"),
+        "{stderr}"
+    );
     let stdout = String::from_utf8(out.stdout).unwrap();
     let objs: Vec<serde_json::Value> = stdout
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(objs.len(), 4);
-    assert!(objs[..3].iter().all(|o| o["error"].is_string()));
+    assert_eq!(objs.len(), 5);
+    assert!(objs[..4].iter().all(|o| o["error"].is_string()));
     assert!(
-        objs[3]["lines"].as_array().unwrap().len() >= 8,
+        objs[4]["lines"].as_array().unwrap().len() >= 8,
         "the good image is still read"
     );
     std::fs::remove_dir_all(&dir).ok();
