@@ -391,9 +391,7 @@ impl Worker {
         let mut resp = resp;
         let snippet = match tokio::time::timeout(self.timeout, resp.chunk()).await {
             Ok(Ok(Some(bytes))) => {
-                let text = String::from_utf8_lossy(&bytes);
-                let short: String = text.chars().take(200).collect();
-                format!(": {}", short.trim())
+                format!(": {}", printable(&bytes, 200))
             }
             _ => String::new(),
         };
@@ -408,6 +406,24 @@ impl Worker {
             Outcome::Refused(why)
         }
     }
+}
+
+/// Up to `max` characters of a receiver's answer for a message: control characters (a binary
+/// body, terminal escapes) become spaces, runs of space one, and what is not UTF-8 `?`.
+fn printable(bytes: &[u8], max: usize) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let mut out = String::new();
+    for c in text.chars().take(max) {
+        let c = match c {
+            '\u{FFFD}' => '?',
+            c if c.is_control() => ' ',
+            c => c,
+        };
+        if !(c == ' ' && (out.is_empty() || out.ends_with(' '))) {
+            out.push(c);
+        }
+    }
+    out.trim_end().to_string()
 }
 
 fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
@@ -458,5 +474,19 @@ mod tests {
             "{d:?}"
         );
         assert_eq!(parse_retry_after("soon"), None);
+    }
+
+    #[test]
+    fn a_receivers_answer_is_quoted_printable_and_short() {
+        // A binary or escape-laden body must not reach logs and /healthz as raw bytes.
+        assert_eq!(
+            printable(b"\x00\xff\xff  bad\r\n\x1b[31mred\x1b[0m\tend", 200),
+            "?? bad [31mred [0m end"
+        );
+        assert_eq!(printable(b"  ok  ", 200), "ok");
+        assert_eq!(
+            printable("é".repeat(300).as_bytes(), 200).chars().count(),
+            200
+        );
     }
 }
