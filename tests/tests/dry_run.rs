@@ -304,44 +304,40 @@ fn setup_writes_templates_and_a_config_that_a_dry_run_loads() {
         err.contains("machine_look_alikes") && err.contains("machine_look_alike_1.png"),
         "{err}"
     );
+    // A setup that must be refused: its stderr.
+    let refused = |args: &[&str], out: &Path| -> String {
+        let run = tend()
+            .args(["setup", "--frame"])
+            .arg(&rec)
+            .args(args)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(!run.status.success(), "{args:?} was accepted");
+        String::from_utf8_lossy(&run.stderr).into_owned()
+    };
     // A box outside the frame is refused with the frame's size.
-    let bad = tend()
-        .args(["setup", "--frame"])
-        .arg(&rec)
-        .args([
-            "--machine",
-            "800,400,200,200",
-            "--hmi",
-            "1,1,10,10",
-            "--out",
-        ])
-        .arg(dir.join("bad"))
-        .output()
-        .unwrap();
-    assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
+    let err = refused(
+        &["--machine", "800,400,200,200", "--hmi", "1,1,10,10"],
+        &dir.join("bad"),
+    );
     assert!(
         err.contains("--machine") && err.contains("864x486"),
         "{err}"
     );
     // A name the config would refuse is refused before any file is written.
-    let named = tend()
-        .args(["setup", "--frame"])
-        .arg(&rec)
-        .args([
+    let err = refused(
+        &[
             "--machine",
             "10,10,50,50",
             "--hmi",
             "1,1,10,10",
             "--name",
             "cell 7",
-            "--out",
-        ])
-        .arg(dir.join("named"))
-        .output()
-        .unwrap();
-    assert!(!named.status.success());
-    let err = String::from_utf8_lossy(&named.stderr);
+        ],
+        &dir.join("named"),
+    );
     assert!(err.contains("--name \"cell 7\": use letters"), "{err}");
     assert!(
         !dir.join("named").exists(),
@@ -368,13 +364,17 @@ fn a_wrong_config_lists_every_problem() {
         "[cell]\nname = \"a b\"\n[templates]\nmachine = \"m.png\"\nhmi = \"h.png\"\n[fusion]\nmin_votes = 50\n[reader]\ncontroller = \"okuma\"\n",
     )
     .unwrap();
-    let run = tend()
-        .args(["dry-run", "--config"])
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    assert!(!run.status.success());
-    let err = String::from_utf8_lossy(&run.stderr);
+    // A dry run the config must make fail: its stderr.
+    let refused = || -> String {
+        let run = tend()
+            .args(["dry-run", "--config"])
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        assert!(!run.status.success());
+        String::from_utf8_lossy(&run.stderr).into_owned()
+    };
+    let err = refused();
     for needle in [
         "name = \"a b\"",
         "m.png does not exist",
@@ -398,13 +398,7 @@ fn a_wrong_config_lists_every_problem() {
         "[serve]\nlisten = \"localhost\"\n[mqtt]\nurl = \"http//broker\"\n[webhook]\nurl = \"https://x\"\n",
     );
     std::fs::write(&cfg, text).unwrap();
-    let run = tend()
-        .args(["dry-run", "--config"])
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    assert!(!run.status.success());
-    let err = String::from_utf8_lossy(&run.stderr);
+    let err = refused();
     assert!(
         err.contains("[serve] listen = \"localhost\": use IP:PORT")
             && err.contains("mqtt.url = \"http//broker\"")
