@@ -460,7 +460,8 @@ pub fn run(
         let frame = match frame {
             Ok(f) => f,
             Err(e) => {
-                hub.count(|c| c.source_errors += 1);
+                // Nothing is seen after it: the state becomes UNAVAILABLE, not the last one.
+                hub.source_failed();
                 source_error = Some(format!(
                     "{:#}",
                     e.context(format!("reading {}", source.describe()))

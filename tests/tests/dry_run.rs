@@ -455,6 +455,8 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     for state in ["FEED_HOLD", "OPTIONAL_STOP", "ALARM"] {
         assert!(timeline.contains(&state), "{state} missing: {timeline:?}");
     }
+    // Nothing is seen after the cut: the state ends UNAVAILABLE, not held at the last one.
+    assert_eq!(timeline.last(), Some(&"UNAVAILABLE"), "{timeline:?}");
     let written = std::fs::read_to_string(&events).unwrap();
     assert_eq!(written.lines().count(), timeline.len());
     std::fs::remove_dir_all(&dir).ok();
