@@ -423,8 +423,9 @@ pub fn run(a: Args) -> Result<()> {
     // that a script sees the recording was not read to its end.
     match summary.source_error {
         Some(e) => anyhow::bail!(
-            "{e}\nthe run stopped there: its timeline and the files it wrote cover the {} frames ({:.1} s) before it",
+            "{e}\nthe run stopped there: its timeline and the files it wrote cover the {} frame{} ({:.1} s) before it",
             summary.frames,
+            if summary.frames == 1 { "" } else { "s" },
             summary.source_seconds
         ),
         None => Ok(()),
