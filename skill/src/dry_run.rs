@@ -92,6 +92,9 @@ pub fn cell_setup(cfg: &CellConfig) -> Result<CellSetup> {
 
 struct Observer {
     video: Option<Annotated>,
+    /// Why the annotated video stopped, when it did: the run goes on without it (its timeline
+    /// and events are worth more than the video) and fails at the end.
+    video_failed: Option<String>,
     progress: Option<Progress>,
     /// `--tracks`: the file and its name (for errors).
     tracks: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
@@ -116,8 +119,16 @@ struct Progress {
 
 impl FrameObserver for Observer {
     fn frame(&mut self, frame: &Frame, r: &FrameResult, hub: &Hub) -> Result<()> {
-        if let Some(v) = &mut self.video {
-            v.write(frame, r, &hub.snapshot())?;
+        if let Some(v) = &mut self.video
+            && let Err(e) = v.write(frame, r, &hub.snapshot())
+        {
+            // As a message, not an io error: a broken pipe to ffmpeg is no closed stdout.
+            let why = format!("{e:#}");
+            eprintln!("{why}; the run goes on without the video");
+            if let Some(v) = self.video.take() {
+                v.abandon();
+            }
+            self.video_failed = Some(why);
         }
         if let Some((w, path)) = &mut self.tracks {
             let line = TrackLine {
@@ -223,6 +234,12 @@ impl Annotated {
         })
     }
 
+    /// Stops feeding ffmpeg after a failed write and reaps it.
+    fn abandon(mut self) {
+        drop(self.stdin.take());
+        let _ = self.child.wait();
+    }
+
     fn finish(mut self) -> Result<()> {
         drop(self.stdin.take());
         let st = self.child.wait()?;
@@ -277,6 +294,15 @@ pub fn run(a: Args) -> Result<()> {
     };
     let video_out = match &a.annotate {
         Some(p) => {
+            // Before the run, not after it: ffmpeg would only say so at the first frame.
+            let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
+            if let Some(d) = dir.filter(|d| !d.is_dir()) {
+                bail!(
+                    "--annotate {}: the folder {} does not exist; create it or write the video elsewhere",
+                    p.display(),
+                    d.display()
+                );
+            }
             // The size of the first frame decides; peek by opening the source a second time.
             let mut probe = source::open(&video, cfg.fps)?;
             let first = probe
@@ -305,6 +331,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut observer = Observer {
         tracks,
         video: video_out,
+        video_failed: None,
         progress: std::io::stderr().is_terminal().then(|| Progress {
             total: src.len_hint(),
             started: std::time::Instant::now(),
@@ -328,8 +355,10 @@ pub fn run(a: Args) -> Result<()> {
     if observer.progress.is_some() {
         eprintln!();
     }
-    if let Some(v) = observer.video.take() {
-        v.finish()?;
+    if let Some(v) = observer.video.take()
+        && let Err(e) = v.finish()
+    {
+        observer.video_failed = Some(format!("{e:#}"));
     }
     if let Some((mut w, p)) = observer.tracks.take() {
         w.flush()
@@ -420,14 +449,25 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     // A video cut short is read up to the cut and reported above; the run still fails, so
-    // that a script sees the recording was not read to its end.
-    match summary.source_error {
-        Some(e) => anyhow::bail!(
+    // that a script sees the recording was not read to its end. So does one whose annotated
+    // video could not be written.
+    let mut problems = Vec::new();
+    if let Some(v) = &observer.video_failed {
+        problems.push(format!(
+            "{v}\nthe video stops there; the timeline and the other files do not"
+        ));
+    }
+    if let Some(e) = &summary.source_error {
+        problems.push(format!(
             "{e}\nthe run stopped there: its timeline and the files it wrote cover the {} frame{} ({:.1} s) before it",
             summary.frames,
             if summary.frames == 1 { "" } else { "s" },
             summary.source_seconds
-        ),
-        None => Ok(()),
+        ));
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        bail!("{}", problems.join("\n"))
     }
 }

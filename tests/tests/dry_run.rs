@@ -417,10 +417,14 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     let cut = dir.join("cut.avi");
     std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
     let events = dir.join("events.jsonl");
+    // A video ffmpeg will not write (no format for the name): the run goes on without it.
+    let video = dir.join("annotated.notavideo");
     let run = tend()
         .current_dir(root())
         .arg("dry-run")
         .arg(&cut)
+        .arg("--annotate")
+        .arg(&video)
         .args([
             "--config",
             "examples/cells/demo/cell.toml",
@@ -441,6 +445,10 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
             && err.contains("the run stopped there"),
         "{err}"
     );
+    assert!(
+        err.contains("--annotate") && err.contains("the run goes on without the video"),
+        "{err}"
+    );
     let out: Value = serde_json::from_slice(run.stdout.trim_ascii()).unwrap();
     let frames = out["frames"].as_u64().unwrap();
     assert!((200..320).contains(&frames), "{frames}");
@@ -459,5 +467,19 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     assert_eq!(timeline.last(), Some(&"UNAVAILABLE"), "{timeline:?}");
     let written = std::fs::read_to_string(&events).unwrap();
     assert_eq!(written.lines().count(), timeline.len());
+    // A video into a folder that does not exist is refused before the run.
+    let run = tend()
+        .current_dir(root())
+        .args(["dry-run", "--annotate"])
+        .arg(dir.join("no/such/folder/a.mp4"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("--annotate") && err.contains("does not exist"),
+        "{err}"
+    );
+    assert!(run.stdout.is_empty(), "nothing was run");
     std::fs::remove_dir_all(&dir).ok();
 }
