@@ -311,11 +311,48 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// Whether `e` is standard output's reader going away ([`Stdout`]), not any broken pipe: one to
+/// ffmpeg or to a robot controller is a failure to report.
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        c.downcast_ref::<std::io::Error>().is_some_and(|io| {
+            io.kind() == std::io::ErrorKind::BrokenPipe
+                && io.get_ref().is_some_and(|r| r.is::<StdoutClosed>())
+        })
     })
+}
+
+/// Standard output for a command's results, whose broken pipe is marked as its own
+/// ([`is_broken_pipe`]).
+pub(crate) struct Stdout;
+
+/// The reader of standard output went away.
+#[derive(Debug)]
+struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output was closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+fn marked(e: std::io::Error) -> std::io::Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::io::Error::new(std::io::ErrorKind::BrokenPipe, StdoutClosed)
+    } else {
+        e
+    }
+}
+
+impl std::io::Write for Stdout {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        std::io::stdout().lock().write(buf).map_err(marked)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stdout().lock().flush().map_err(marked)
+    }
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -451,5 +488,31 @@ fn run(cli: Cli) -> Result<()> {
                 synth::synth_lines(&out, split, count, seed, &corpus, threads, recipe)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Error, ErrorKind};
+
+    #[test]
+    fn only_stdouts_broken_pipe_ends_a_command_quietly() {
+        // `tend read-hmi ... | head`: standard output's reader went away.
+        let closed = anyhow::Error::new(marked(Error::from(ErrorKind::BrokenPipe)))
+            .context("writing the result");
+        assert!(is_broken_pipe(&closed));
+        // ffmpeg or a robot controller that went away is a failure, not a quiet success.
+        let other = anyhow::Error::new(Error::from(ErrorKind::BrokenPipe))
+            .context("--annotate out.mp4: ffmpeg stopped taking frames");
+        assert!(!is_broken_pipe(&other));
+        // Other errors of standard output are not marked.
+        assert_eq!(
+            marked(Error::from(ErrorKind::WriteZero)).kind(),
+            ErrorKind::WriteZero
+        );
+        assert!(!is_broken_pipe(&anyhow::Error::new(marked(Error::from(
+            ErrorKind::WriteZero
+        )))));
     }
 }

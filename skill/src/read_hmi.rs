@@ -148,7 +148,6 @@ pub fn run(a: Args) -> Result<bool> {
     }
     let mut fuser = Fuser::new(cfg);
     let mut fuser_frames = 0u64;
-    let stdout = std::io::stdout();
     for path in &a.images {
         let t0 = Instant::now();
         let result = load_image(path).and_then(|img| {
@@ -168,7 +167,7 @@ pub fn run(a: Args) -> Result<bool> {
             }
         });
         let elapsed_ms = t0.elapsed().as_secs_f64() * 1000.0;
-        let mut out = stdout.lock();
+        let mut out = crate::Stdout;
         if a.fuse {
             // Images are frames at 10 readings/s; an unreadable image is an unreadable frame.
             let (frame, ts) = (fuser_frames, fuser_frames as f64 / 10.0);
@@ -231,7 +230,7 @@ pub fn run(a: Args) -> Result<bool> {
         }
     }
     if a.fuse {
-        writeln!(stdout.lock(), "{}", json!({ "state": fuser.state() }))?;
+        writeln!(crate::Stdout, "{}", json!({ "state": fuser.state() }))?;
     }
     Ok(all_ok)
 }

@@ -92,7 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("cannot write {}", p.display()))?,
         )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout())),
+        None => Box::new(std::io::BufWriter::new(crate::Stdout)),
     };
     let mut tracker = make_tracker(a.tracker, a.model.as_deref(), NccConfig::default())?;
     let mut n = 0usize;
