@@ -287,3 +287,21 @@ fn fuse_reads_images_as_frames_and_reports_changes() {
     assert_eq!(state["fields"]["controller_mode"], "MANUAL");
     assert_eq!(state["fields"]["part_count"], 284);
 }
+
+#[test]
+fn a_reader_of_the_output_that_goes_away_ends_the_command_quietly() {
+    // `tend read-hmi *.png | head -1`: the pipe closes before the results are written.
+    let mut child = tend()
+        .args(["read-hmi", "--json"])
+        .arg(example("fanuc-like.png"))
+        .arg(example("haas-like.png"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+    assert!(!err.contains("Error") && !err.contains("panicked"), "{err}");
+}
