@@ -349,6 +349,17 @@ impl CellConfig {
         } else {
             None
         };
+        // The service's tables too, though only `tend serve` uses them: a cell checked by a
+        // dry run must not fail when it goes live.
+        crate::service::collect_service_tables(
+            &crate::service::TablesOf {
+                table: &table,
+                cell: &cell_name,
+                file,
+                text,
+            },
+            &mut errors,
+        );
         if !errors.is_empty() {
             return Err(problems_error(&name, &errors));
         }

@@ -254,11 +254,6 @@ impl Annotated {
 pub fn run(a: Args) -> Result<()> {
     let config = a.config.clone().unwrap_or_else(demo_config);
     let cfg = CellConfig::load(&config)?;
-    // The service's tables are checked too, though a dry run uses none of them: it is how a
-    // cell is checked before it goes live.
-    let text = std::fs::read_to_string(&config)
-        .with_context(|| format!("{}: cannot read the cell config", config.display()))?;
-    crate::service::service_tables(&cfg, &text)?;
     let video = match (&a.video, &cfg.source) {
         (Some(v), _) => v.clone(),
         (None, Some(SourceConfig::Path(p))) => p.clone(),

@@ -39,10 +39,23 @@ pub(crate) struct ServiceTables {
     webhook: Option<WebhookConfig>,
 }
 
-pub(crate) fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
-    let name = cfg.file.display().to_string();
-    let mut errors = Vec::new();
-    let serve = match cfg.table.get("serve") {
+/// The parts of a config the service's tables are read from.
+pub(crate) struct TablesOf<'a> {
+    /// The whole config.
+    pub table: &'a toml::Table,
+    /// The cell's name (MQTT's topics default to it).
+    pub cell: &'a str,
+    /// The config file (relative paths are relative to its folder).
+    pub file: &'a std::path::Path,
+    /// Its text.
+    pub text: &'a str,
+}
+
+/// The service's tables, every problem added to `errors` (the table's defaults stand for a
+/// table that has one). [`crate::config::CellConfig::parse`] checks them with the rest.
+pub(crate) fn collect_service_tables(c: &TablesOf<'_>, errors: &mut Vec<String>) -> ServiceTables {
+    let name = c.file.display().to_string();
+    let serve = match c.table.get("serve") {
         Some(v) => match ServeConfig::deserialize(v.clone()) {
             Ok(s) => {
                 errors.extend(s.problems().into_iter().map(|p| format!("[serve] {p}")));
@@ -62,45 +75,61 @@ pub(crate) fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTabl
         },
         None => ServeConfig::default(),
     };
-    let shdr = optional(cfg, "shdr", &mut errors, || {
-        ShdrConfig::from_toml(text, &name)
-    });
-    let mqtt = optional(cfg, "mqtt", &mut errors, || {
+    let shdr = optional(c, "shdr", errors, || ShdrConfig::from_toml(c.text, &name));
+    let mqtt = optional(c, "mqtt", errors, || {
         // The cell's name names the topics unless the table says otherwise.
-        let text = edited(cfg, "mqtt", |m| {
+        let text = edited(c, "mqtt", |m| {
             m.entry("cell")
-                .or_insert_with(|| toml::Value::String(cfg.name.clone()));
+                .or_insert_with(|| toml::Value::String(c.cell.to_string()));
         });
         MqttConfig::from_toml(&text, &name)
     });
-    let webhook = optional(cfg, "webhook", &mut errors, || {
+    let webhook = optional(c, "webhook", errors, || {
         // A relative ca_file is relative to the config's folder, as the templates are.
-        let text = edited(cfg, "webhook", |m| {
+        let text = edited(c, "webhook", |m| {
             if let Some(toml::Value::String(p)) = m.get_mut("ca_file")
                 && std::path::Path::new(p.as_str()).is_relative()
             {
-                let dir = cfg.file.parent().unwrap_or(std::path::Path::new("."));
+                let dir = c.file.parent().unwrap_or(std::path::Path::new("."));
                 *p = dir.join(p.as_str()).display().to_string();
             }
         });
         WebhookConfig::from_toml(&text, &name)
     });
-    if !errors.is_empty() {
-        return Err(crate::config::problems_error(&name, &errors));
-    }
-    Ok(ServiceTables {
+    ServiceTables {
         serve,
         shdr,
         mqtt,
         webhook,
-    })
+    }
+}
+
+/// The service's tables of a loaded config (which [`CellConfig::load`] has checked already).
+fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
+    let mut errors = Vec::new();
+    let tables = collect_service_tables(
+        &TablesOf {
+            table: &cfg.table,
+            cell: &cfg.name,
+            file: &cfg.file,
+            text,
+        },
+        &mut errors,
+    );
+    if !errors.is_empty() {
+        return Err(crate::config::problems_error(
+            &cfg.file.display().to_string(),
+            &errors,
+        ));
+    }
+    Ok(tables)
 }
 
 use serde::Deserialize;
 
 /// The config's TOML text with its `key` table changed by `edit` (when it is a table).
-fn edited(cfg: &CellConfig, key: &str, edit: impl FnOnce(&mut toml::Table)) -> String {
-    let mut t = cfg.table.clone();
+fn edited(c: &TablesOf<'_>, key: &str, edit: impl FnOnce(&mut toml::Table)) -> String {
+    let mut t = c.table.clone();
     if let Some(toml::Value::Table(m)) = t.get_mut(key) {
         edit(m);
     }
@@ -109,12 +138,12 @@ fn edited(cfg: &CellConfig, key: &str, edit: impl FnOnce(&mut toml::Table)) -> S
 
 /// A table that is present, parsed; its problems join the others.
 fn optional<T>(
-    cfg: &CellConfig,
+    c: &TablesOf<'_>,
     key: &str,
     errors: &mut Vec<String>,
     parse: impl FnOnce() -> Result<T, robot_adapters::ConfigErrors>,
 ) -> Option<T> {
-    if !cfg.table.contains_key(key) {
+    if !c.table.contains_key(key) {
         return None;
     }
     parse().map_err(|e| errors.extend(e.problems)).ok()

@@ -361,7 +361,7 @@ fn a_wrong_config_lists_every_problem() {
     let cfg = dir.join("cell.toml");
     std::fs::write(
         &cfg,
-        "[cell]\nname = \"a b\"\n[templates]\nmachine = \"m.png\"\nhmi = \"h.png\"\n[fusion]\nmin_votes = 50\n[reader]\ncontroller = \"okuma\"\n",
+        "[cell]\nname = \"a b\"\n[templates]\nmachine = \"m.png\"\nhmi = \"h.png\"\n[fusion]\nmin_votes = 50\n[reader]\ncontroller = \"okuma\"\n[mqtt]\nurl = \"http//broker\"\n",
     )
     .unwrap();
     // A dry run the config must make fail: its stderr.
@@ -381,6 +381,8 @@ fn a_wrong_config_lists_every_problem() {
         "h.png does not exist",
         "min_votes = 50",
         "okuma",
+        // The service's tables in the same list, though a dry run uses none of them.
+        "mqtt.url = \"http//broker\"",
     ] {
         assert!(err.contains(needle), "{needle:?} not in {err}");
     }
