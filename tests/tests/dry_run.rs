@@ -485,3 +485,22 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     assert!(run.stdout.is_empty(), "nothing was run");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_example_cell_config_is_valid_but_for_its_templates() {
+    // deploy/cells/lathe-3.toml shows every table: each must load as written. Its templates
+    // are the integrator's to take with `tend setup`, so they are the only problems.
+    let run = tend()
+        .current_dir(root())
+        .args(["dry-run", "--config", "deploy/cells/lathe-3.toml"])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    let problems: Vec<&str> = err.lines().filter(|l| l.starts_with("  - ")).collect();
+    assert_eq!(problems.len(), 2, "{err}");
+    assert!(
+        problems.iter().all(|p| p.starts_with("  - [templates]")),
+        "{err}"
+    );
+}
