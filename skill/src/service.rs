@@ -51,8 +51,9 @@ pub(crate) struct TablesOf<'a> {
     pub text: &'a str,
 }
 
-/// The service's tables, every problem added to `errors` (the table's defaults stand for a
-/// table that has one). [`crate::config::CellConfig::parse`] checks them with the rest.
+/// The service's tables, every problem added to `errors` (a `[serve]` table with problems is
+/// taken as the defaults, another such table as absent). [`crate::config::CellConfig::parse`]
+/// checks them with the rest of the config.
 pub(crate) fn collect_service_tables(c: &TablesOf<'_>, errors: &mut Vec<String>) -> ServiceTables {
     let name = c.file.display().to_string();
     let serve = match c.table.get("serve") {
