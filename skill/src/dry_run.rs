@@ -95,6 +95,9 @@ struct Observer {
     /// Why the annotated video stopped, when it did: the run goes on without it (its timeline
     /// and events are worth more than the video) and fails at the end.
     video_failed: Option<String>,
+    /// Other files that could not be written (`--tracks`, `--events`, `--readings`): the run
+    /// and the timeline go on, and the command fails at the end naming them.
+    side_failed: Vec<String>,
     progress: Option<Progress>,
     /// `--tracks`: the file and its name (for errors).
     tracks: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
@@ -139,10 +142,16 @@ impl FrameObserver for Observer {
                 hmi: r.hmi,
                 not_read: r.not_read,
             };
-            serde_json::to_writer(&mut *w, &line)
+            if let Err(e) = serde_json::to_writer(&mut *w, &line)
                 .map_err(std::io::Error::from)
                 .and_then(|()| w.write_all(b"\n"))
-                .with_context(|| format!("--tracks {}: cannot write", path.display()))?;
+            {
+                // The run goes on without the file, as without a video that failed.
+                let why = format!("--tracks {}: cannot write ({e})", path.display());
+                eprintln!("{why}; the run goes on without it");
+                self.tracks = None;
+                self.side_failed.push(why);
+            }
         }
         if let Some(p) = &mut self.progress
             && p.last.elapsed().as_millis() >= 200
@@ -250,6 +259,16 @@ impl Annotated {
     }
 }
 
+/// Writes each item as one JSON line.
+fn write_lines<T: serde::Serialize>(w: &mut impl Write, items: &[T]) -> Result<()> {
+    for item in items {
+        serde_json::to_writer(&mut *w, item)?;
+        w.write_all(b"\n")?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
 /// Runs the dry run.
 pub fn run(a: Args) -> Result<()> {
     let config = a.config.clone().unwrap_or_else(demo_config);
@@ -327,6 +346,7 @@ pub fn run(a: Args) -> Result<()> {
         tracks,
         video: video_out,
         video_failed: None,
+        side_failed: Vec::new(),
         progress: std::io::stderr().is_terminal().then(|| Progress {
             total: src.len_hint(),
             started: std::time::Instant::now(),
@@ -355,23 +375,27 @@ pub fn run(a: Args) -> Result<()> {
     {
         observer.video_failed = Some(format!("{e:#}"));
     }
-    if let Some((mut w, p)) = observer.tracks.take() {
-        w.flush()
-            .with_context(|| format!("--tracks {}: cannot write", p.display()))?;
+    if let Some((mut w, p)) = observer.tracks.take()
+        && let Err(e) = w.flush()
+    {
+        observer
+            .side_failed
+            .push(format!("--tracks {}: cannot write ({e})", p.display()));
     }
-    if let Some(w) = &mut events_out {
-        for ev in &summary.events {
-            serde_json::to_writer(&mut *w, ev)?;
-            w.write_all(b"\n")?;
-        }
-        w.flush()?;
+    // A file that cannot be written does not keep the timeline below from being printed.
+    if let (Some(w), Some(p)) = (&mut events_out, &a.events)
+        && let Err(e) = write_lines(w, &summary.events)
+    {
+        observer
+            .side_failed
+            .push(format!("--events {}: cannot write ({e:#})", p.display()));
     }
-    if let Some(w) = &mut readings_out {
-        for r in &summary.readings {
-            serde_json::to_writer(&mut *w, r)?;
-            w.write_all(b"\n")?;
-        }
-        w.flush()?;
+    if let (Some(w), Some(p)) = (&mut readings_out, &a.readings)
+        && let Err(e) = write_lines(w, &summary.readings)
+    {
+        observer
+            .side_failed
+            .push(format!("--readings {}: cannot write ({e:#})", p.display()));
     }
     let counters = hub.snapshot().counters;
     let speed = summary.source_seconds / summary.wall_seconds.max(1e-9);
@@ -446,7 +470,7 @@ pub fn run(a: Args) -> Result<()> {
     // A video cut short is read up to the cut and reported above; the run still fails, so
     // that a script sees the recording was not read to its end. So does one whose annotated
     // video could not be written.
-    let mut problems = Vec::new();
+    let mut problems = observer.side_failed.clone();
     if let Some(v) = &observer.video_failed {
         problems.push(format!(
             "{v}\nthe video stops there; the timeline and the other files do not"

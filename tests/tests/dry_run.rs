@@ -411,7 +411,9 @@ fn a_wrong_config_lists_every_problem() {
 }
 
 #[test]
-fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
+fn a_run_that_meets_trouble_reports_what_it_read_and_fails() {
+    // A recording cut short, a video ffmpeg will not write and a file the disk refuses: the
+    // run reports everything read before the cut, and fails naming each.
     let dir = temp("cut");
     let bytes = std::fs::read(root().join("examples/recordings/demo/recording.avi")).unwrap();
     // Three quarters of the file: the cut falls inside frame 239 (29.75 s), after the feed
@@ -419,6 +421,8 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     let cut = dir.join("cut.avi");
     std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
     let events = dir.join("events.jsonl");
+    // Linux's /dev/full refuses every write as a full disk does.
+    let full = Path::new("/dev/full").exists();
     // A video ffmpeg will not write (no format for the name): the run goes on without it.
     let video = dir.join("annotated.notavideo");
     let run = tend()
@@ -427,6 +431,11 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
         .arg(&cut)
         .arg("--annotate")
         .arg(&video)
+        .args(if full {
+            &["--readings", "/dev/full"][..]
+        } else {
+            &[][..]
+        })
         .args([
             "--config",
             "examples/cells/demo/cell.toml",
@@ -449,6 +458,10 @@ fn a_recording_cut_short_is_reported_up_to_the_cut_and_the_run_fails() {
     );
     assert!(
         err.contains("--annotate") && err.contains("the run goes on without the video"),
+        "{err}"
+    );
+    assert!(
+        !full || err.contains("--readings /dev/full: cannot write"),
         "{err}"
     );
     let out: Value = serde_json::from_slice(run.stdout.trim_ascii()).unwrap();
