@@ -187,11 +187,20 @@ impl FrameSource for ImageFolder {
             image::open(&path)
                 .map(|i| Frame::new(index, index as f64 / self.fps, i.to_rgb8()))
                 .map_err(|e| {
-                    anyhow!(
-                        "{} (frame {}) could not be decoded: {e}; replace or remove the file",
-                        path.display(),
-                        index
-                    )
+                    // A picture too large to decode is not a corrupt one: say its size.
+                    let size = matches!(e, image::ImageError::Limits(_))
+                        .then(|| image::image_dimensions(&path).ok())
+                        .flatten();
+                    match size {
+                        Some((w, h)) => anyhow!(
+                            "{} (frame {index}) is {w}x{h}, too large to decode ({e}); scale it down or remove the file",
+                            path.display()
+                        ),
+                        None => anyhow!(
+                            "{} (frame {index}) could not be decoded: {e}; replace or remove the file",
+                            path.display()
+                        ),
+                    }
                 }),
         )
     }
@@ -617,9 +626,17 @@ mod tests {
                 .unwrap();
         }
         std::fs::write(d.join("d.png"), b"not a png").unwrap();
+        // A PNG whose header says 40000 x 40000 (a decompression bomb's shape).
+        let mut bomb =
+            b"\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR\0\0\x9c\x40\0\0\x9c\x40\x01\0\0\0\0\x79\x77\x33\xa8"
+                .to_vec();
+        bomb.extend_from_slice(
+            b"\0\0\0\x08IDAT\x78\x9c\x03\0\0\0\0\x01\x48\x06\x89\xd2\0\0\0\0IEND\xae\x42\x60\x82",
+        );
+        std::fs::write(d.join("e.png"), bomb).unwrap();
         std::fs::write(d.join("notes.txt"), b"ignored").unwrap();
         let mut s = open(&d, Some(10.0)).unwrap();
-        assert_eq!(s.len_hint(), Some(4));
+        assert_eq!(s.len_hint(), Some(5));
         let reds: Vec<u8> = (0..3)
             .map(|_| {
                 s.next_frame()
@@ -634,6 +651,11 @@ mod tests {
         assert_eq!(reds, [10, 20, 30]);
         let err = format!("{:#}", s.next_frame().unwrap().err().unwrap());
         assert!(err.contains("d.png") && err.contains("frame 3"), "{err}");
+        let err = format!("{:#}", s.next_frame().unwrap().err().unwrap());
+        assert!(
+            err.contains("e.png (frame 4) is 40000x40000, too large to decode"),
+            "{err}"
+        );
         assert!(s.next_frame().is_none());
         std::fs::remove_dir_all(&d).ok();
     }
