@@ -158,6 +158,8 @@ pub struct CellConfig {
     pub dobot: Option<DobotConfig>,
     /// The whole file, for the tables other modules read (`[vocabulary]`, `[serve]`, sinks).
     pub table: toml::Table,
+    /// The service's tables (`[serve]`, `[shdr]`, `[mqtt]`, `[webhook]`), checked with the rest.
+    pub(crate) service: crate::service::ServiceTables,
 }
 
 /// `[tracker]`: which tracker follows each target.
@@ -351,7 +353,7 @@ impl CellConfig {
         };
         // The service's tables too, though only `tend serve` uses them: a cell checked by a
         // dry run must not fail when it goes live.
-        crate::service::collect_service_tables(
+        let service = crate::service::collect_service_tables(
             &crate::service::TablesOf {
                 table: &table,
                 cell: &cell_name,
@@ -377,6 +379,7 @@ impl CellConfig {
             tracker,
             dobot,
             table,
+            service,
         })
     }
 }

@@ -92,11 +92,9 @@ pub fn cell_setup(cfg: &CellConfig) -> Result<CellSetup> {
 
 struct Observer {
     video: Option<Annotated>,
-    /// Why the annotated video stopped, when it did: the run goes on without it (its timeline
-    /// and events are worth more than the video) and fails at the end.
-    video_failed: Option<String>,
-    /// Other files that could not be written (`--tracks`, `--events`, `--readings`): the run
-    /// and the timeline go on, and the command fails at the end naming them.
+    /// Outputs that could not be written (`--annotate`, `--tracks`, `--events`, `--readings`):
+    /// the run and its timeline go on without them (they are worth more than any one file), and
+    /// the command fails at the end naming each.
     side_failed: Vec<String>,
     progress: Option<Progress>,
     /// `--tracks`: the file and its name (for errors).
@@ -131,7 +129,7 @@ impl FrameObserver for Observer {
             if let Some(v) = self.video.take() {
                 v.abandon();
             }
-            self.video_failed = Some(why);
+            self.side_failed.push(video_stopped(&why));
         }
         if let Some((w, path)) = &mut self.tracks {
             let line = TrackLine {
@@ -259,6 +257,11 @@ impl Annotated {
     }
 }
 
+/// The failure of the annotated video, for the end of the run.
+fn video_stopped(why: &str) -> String {
+    format!("{why}\nthe video stops there; the timeline and the other files do not")
+}
+
 /// Writes each item as one JSON line.
 fn write_lines<T: serde::Serialize>(w: &mut impl Write, items: &[T]) -> Result<()> {
     for item in items {
@@ -345,7 +348,6 @@ pub fn run(a: Args) -> Result<()> {
     let mut observer = Observer {
         tracks,
         video: video_out,
-        video_failed: None,
         side_failed: Vec::new(),
         progress: std::io::stderr().is_terminal().then(|| Progress {
             total: src.len_hint(),
@@ -373,7 +375,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(v) = observer.video.take()
         && let Err(e) = v.finish()
     {
-        observer.video_failed = Some(format!("{e:#}"));
+        observer.side_failed.push(video_stopped(&format!("{e:#}")));
     }
     if let Some((mut w, p)) = observer.tracks.take()
         && let Err(e) = w.flush()
@@ -470,12 +472,7 @@ pub fn run(a: Args) -> Result<()> {
     // A video cut short is read up to the cut and reported above; the run still fails, so
     // that a script sees the recording was not read to its end. So does one whose annotated
     // video could not be written.
-    let mut problems = observer.side_failed.clone();
-    if let Some(v) = &observer.video_failed {
-        problems.push(format!(
-            "{v}\nthe video stops there; the timeline and the other files do not"
-        ));
-    }
+    let mut problems = observer.side_failed;
     if let Some(e) = &summary.source_error {
         problems.push(format!(
             "{e}\nthe run stopped there: its timeline and the files it wrote cover the {} frame{} ({:.1} s) before it",

@@ -32,6 +32,7 @@ pub struct Args {
 }
 
 /// The service's own tables, checked together with every problem listed.
+#[derive(Clone, Debug)]
 pub(crate) struct ServiceTables {
     serve: ServeConfig,
     shdr: Option<ShdrConfig>,
@@ -103,27 +104,6 @@ pub(crate) fn collect_service_tables(c: &TablesOf<'_>, errors: &mut Vec<String>)
         mqtt,
         webhook,
     }
-}
-
-/// The service's tables of a loaded config (which [`CellConfig::load`] has checked already).
-fn service_tables(cfg: &CellConfig, text: &str) -> Result<ServiceTables> {
-    let mut errors = Vec::new();
-    let tables = collect_service_tables(
-        &TablesOf {
-            table: &cfg.table,
-            cell: &cfg.name,
-            file: &cfg.file,
-            text,
-        },
-        &mut errors,
-    );
-    if !errors.is_empty() {
-        return Err(crate::config::problems_error(
-            &cfg.file.display().to_string(),
-            &errors,
-        ));
-    }
-    Ok(tables)
 }
 
 use serde::Deserialize;
@@ -200,8 +180,8 @@ impl FrameObserver for Quiet {
 /// Runs the service until Ctrl-C (or SIGTERM).
 pub fn run(a: Args) -> Result<()> {
     let cfg = CellConfig::load(&a.config)?;
-    let text = std::fs::read_to_string(&a.config)?;
-    let mut tables = service_tables(&cfg, &text)?;
+    // Checked with the rest of the config when it was loaded.
+    let mut tables = cfg.service.clone();
     if let Some(l) = a.listen {
         tables.serve.listen = l;
     }
